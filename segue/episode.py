@@ -50,14 +50,8 @@ def _occupancy_config():
 
 def _navigation_config():
     from segue.sim.navigation_server import NavigationConfig
-    from segue.sim.planner import PlannerConfig
 
-    # The server plans for a disc; the Jackal is a 0.508 x 0.430 m box (circumscribed radius
-    # 0.333 m). With the sim's defaults (lethal radius 0.25 m, 0.6 m pure-pursuit lookahead) the
-    # robot cuts corners and wedges its corners against thin obstacles (the open door leaf of the
-    # embedded bedroom) while the map shows it clear; the lethal radius is the circumscribed one
-    # here and the lookahead is shorter.
-    return NavigationConfig(lookahead_m=0.3, planner=PlannerConfig(robot_radius_m=0.33))
+    return NavigationConfig()  # Jackal-sized: 0.333 m lethal radius, 0.3 m lookahead, recovery
 
 
 def _semantic_config():

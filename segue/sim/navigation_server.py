@@ -14,9 +14,20 @@ It plans on the robot's own :class:`~segue.grid.OccupancyGrid` (not the ground t
 
 * SUCCEEDED when the robot is within ``xy_goal_tolerance_m`` and ``yaw_goal_tolerance_rad``;
 * ABORTED when no plan is found for ``planner_patience_s`` (unreachable goal), or when the robot
-  makes no progress for ``progress_timeout_s`` (move_base's oscillation timeout);
+  is stuck and every recovery behaviour has been tried without the robot making progress;
 * PREEMPTED when cancelled while active, or replaced by a new goal (RECALLED if cancelled
   before it started, as actionlib does).
+
+Recovery, as move_base's recovery behaviours: the robot is *stuck* when it was commanded to move
+but its pose has not changed for ``stuck_timeout_s`` (wedged against something its map does not
+show, e.g. an obstacle inside the LiDAR's minimum range), or when it has not moved
+``progress_distance_m`` for ``progress_timeout_s`` (move_base's oscillation timeout). Then the
+next behaviour of ``recovery_behaviors`` runs: ``"clear"`` (rebuild the costmap and replan),
+``"back_up"`` (drive straight backwards ``backup_distance_m``, if the map shows the cells behind
+the robot free), ``"rotate"`` (turn on the spot by ``rotate_angle_rad``, move_base's
+rotate_recovery). Each ends after its motion or ``recovery_timeout_s``; then the robot replans
+and drives on. Progress (moving ``progress_distance_m`` outside a recovery) starts the list over;
+when it is exhausted the goal is ABORTED ("no progress after recovery").
 
 :class:`InProcessNavigationClient` is the :class:`segue.navigation.NavigationClient` over it. A
 ROS node serves ``move_base`` by forwarding the action's goal/cancel to the same object and
@@ -34,21 +45,33 @@ from segue.config import check
 from segue.grid import OccupancyGrid
 from segue.navigation import GoalState, Pose2D
 from segue.sim.planner import Costmap, PlannerConfig, build_costmap, path_blocked, plan
+from segue.sim.robot import RobotConfig
 from segue.transforms import wrap_angle
 
 log = logging.getLogger(__name__)
+
+
+RECOVERY_BEHAVIORS = ("clear", "back_up", "rotate")
+
+
+def _jackal_planner() -> PlannerConfig:
+    # navfn plans for a disc: the Jackal's circumscribed radius (0.333 m for 0.508 x 0.430 m)
+    # keeps the whole box clear at any heading
+    return PlannerConfig(robot_radius_m=round(RobotConfig().circumscribed_radius_m, 3))
 
 
 @dataclass(frozen=True)
 class NavigationConfig:
     """move_base-like behaviour (defaults close to a Jackal's navigation stack)."""
 
-    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    planner: PlannerConfig = field(default_factory=_jackal_planner)
     xy_goal_tolerance_m: float = 0.25
     yaw_goal_tolerance_rad: float = 0.25
     max_linear_mps: float = 0.5
     max_angular_radps: float = 1.0
-    lookahead_m: float = 0.6  #: pure-pursuit lookahead along the plan
+    #: pure-pursuit lookahead along the plan; short, so that the robot stays on the plan around
+    #: corners (pure pursuit cuts corners by up to about half the lookahead)
+    lookahead_m: float = 0.3
     rotate_in_place_rad: float = 0.9  #: turn on the spot when the heading error exceeds this
     heading_gain: float = 2.0  #: w = gain * heading error (rotations in place, final yaw)
     slow_down_m: float = 0.6  #: speed ramps down linearly within this distance of the goal
@@ -57,9 +80,24 @@ class NavigationConfig:
     #: move_base's planner_frequency 0)
     planner_retry_s: float = 0.5  #: after a failed plan, try again this often
     planner_patience_s: float = 3.0  #: abort after this long without any valid plan
-    progress_timeout_s: float = 15.0  #: abort after this long without moving progress_distance_m
+    #: recover (then abort) after this long without moving progress_distance_m
+    progress_timeout_s: float = 15.0
     progress_distance_m: float = 0.2
     blocked_check_period_s: float = 0.5  #: how often the remaining path is checked for lethal cells
+    #: behaviours tried in turn when the robot is stuck (empty: abort at once)
+    recovery_behaviors: tuple[str, ...] = ("clear", "back_up", "rotate", "back_up", "rotate")
+    #: stuck: commanded to move, yet moved less than 0.02 m and turned less than 0.05 rad in this
+    #: long [s] (0 = only the progress timeout detects it)
+    stuck_timeout_s: float = 2.0
+    backup_distance_m: float = 0.3  #: how far "back_up" reverses [m]
+    footprint_length_m: float = RobotConfig.length_m  #: the box "back_up" checks behind [m]
+    footprint_width_m: float = RobotConfig.width_m
+    backup_speed_mps: float = 0.15  #: reversing speed [m/s]
+    rotate_angle_rad: float = 2.0 * np.pi  #: how far "rotate" turns
+    recovery_timeout_s: float = 10.0  #: a recovery behaviour ends after this long at most [s]
+    #: the list of recovery behaviours starts over once the robot is this far from where the
+    #: last one began (so a robot that backs up and wedges itself again runs out of them) [m]
+    recovery_reset_distance_m: float = 1.0
 
     def __post_init__(self) -> None:
         check(self.xy_goal_tolerance_m > 0, "xy_goal_tolerance_m must be > 0")
@@ -76,6 +114,17 @@ class NavigationConfig:
         check(self.progress_timeout_s > 0 and self.progress_distance_m > 0,
               "progress_timeout_s and progress_distance_m must be > 0")
         check(self.blocked_check_period_s >= 0, "blocked_check_period_s must be >= 0")
+        object.__setattr__(self, "recovery_behaviors", tuple(self.recovery_behaviors))
+        bad = [b for b in self.recovery_behaviors if b not in RECOVERY_BEHAVIORS]
+        check(not bad, f"recovery_behaviors: unknown {bad}; valid: {RECOVERY_BEHAVIORS}")
+        check(self.stuck_timeout_s >= 0, "stuck_timeout_s must be >= 0")
+        check(self.backup_distance_m > 0 and self.backup_speed_mps > 0,
+              "backup_distance_m and backup_speed_mps must be > 0")
+        check(self.rotate_angle_rad > 0, "rotate_angle_rad must be > 0")
+        check(self.footprint_length_m > 0 and self.footprint_width_m > 0,
+              "footprint_length_m and footprint_width_m must be > 0")
+        check(self.recovery_timeout_s > 0, "recovery_timeout_s must be > 0")
+        check(self.recovery_reset_distance_m > 0, "recovery_reset_distance_m must be > 0")
 
 
 @dataclass
@@ -108,6 +157,21 @@ class NavigationServer:
         self._progress_s = 0.0
         self._costmap: Costmap | None = None
         self._fail_reason = ""
+        self.num_recoveries = 0  #: recovery behaviours run so far (all goals)
+        self.recovery_log: list[tuple[float, str, str]] = []  #: (time_s, behaviour, why)
+        self._last_cmd = (0.0, 0.0)
+        self._reset_recovery_state()
+
+    def _reset_recovery_state(self) -> None:
+        self._recovery_index = 0
+        self._recovering: str | None = None
+        self._recovery_start_s = 0.0
+        self._recovery_start_pose: tuple[float, float, float] | None = None
+        self._recovery_anchor: tuple[float, float] | None = None  # where the last one began
+        self._recovery_turned = 0.0
+        self._recovery_last_yaw = 0.0
+        self._stuck_ref: tuple[float, float, float] | None = None
+        self._stuck_ref_s = 0.0
 
     # -- the action interface -----------------------------------------------------------------
     def send_goal(self, pose: Pose2D) -> int:
@@ -155,14 +219,19 @@ class NavigationServer:
     def active(self) -> bool:
         return self.goal is not None
 
+    @property
+    def recovering(self) -> str | None:
+        """The recovery behaviour running now, or None."""
+        return self._recovering
+
     # -- the control cycle --------------------------------------------------------------------
     def step(self, dt_s: float, robot_pose, occupancy: OccupancyGrid) -> tuple[float, float]:
-        """Advance ``dt_s`` [s]: plan/replan as needed and return (v [m/s], w [rad/s])."""
+        """Advance ``dt_s`` [s]: plan/replan, recover as needed; return (v [m/s], w [rad/s])."""
         self.time_s += max(0.0, float(dt_s))
         g = self._current
         if g is None or g.state.is_terminal:
+            self._last_cmd = (0.0, 0.0)
             return 0.0, 0.0
-        c = self.config
         x, y, yaw = (float(v) for v in robot_pose)
         if g.state == GoalState.PENDING:
             g.state = GoalState.ACTIVE
@@ -170,6 +239,24 @@ class NavigationServer:
             self._progress_pose = (x, y)
             self._progress_s = self.time_s
             self._first_fail_s = None
+            self._reset_recovery_state()
+        v, w = self._step_active(g, x, y, yaw, occupancy)
+        self._last_cmd = (float(v), float(w))
+        return self._last_cmd
+
+    def _step_active(self, g: _Goal, x: float, y: float, yaw: float,
+                     occupancy: OccupancyGrid) -> tuple[float, float]:
+        c = self.config
+        if self._recovering is not None:
+            return self._recover(x, y, yaw, occupancy)
+        if self._recovery_anchor is not None and np.hypot(
+                x - self._recovery_anchor[0],
+                y - self._recovery_anchor[1]) >= c.recovery_reset_distance_m:
+            self._recovery_index = 0  # got away: a later blockage starts the list over
+            self._recovery_anchor = None
+        if self._is_stuck(x, y, yaw):
+            return self._start_recovery(x, y, yaw, occupancy, "the robot is not moving although "
+                                        f"commanded to, for {c.stuck_timeout_s:g} s")
         dist_goal = float(np.hypot(g.pose.x - x, g.pose.y - y))
         # goal reached in position: turn to the goal's yaw, then succeed
         if dist_goal <= c.xy_goal_tolerance_m:
@@ -179,10 +266,10 @@ class NavigationServer:
                 return 0.0, 0.0
             self._touch_progress(x, y, force=True)
             return 0.0, self._turn(err)
-        # progress watchdog
+        # progress watchdog (move_base's oscillation timeout)
         if self._touch_progress(x, y):
-            self._finish(GoalState.ABORTED, f"no progress for {c.progress_timeout_s:.0f} s")
-            return 0.0, 0.0
+            return self._start_recovery(x, y, yaw, occupancy,
+                                        f"no progress for {c.progress_timeout_s:g} s")
         # (re)planning
         since_plan = self.time_s - self._last_plan_s
         if len(self.path) == 0:
@@ -204,6 +291,107 @@ class NavigationServer:
         if len(self.path) == 0:
             return 0.0, 0.0
         return self._follow(x, y, yaw, dist_goal)
+
+    # -- recovery -----------------------------------------------------------------------------
+    def _is_stuck(self, x: float, y: float, yaw: float) -> bool:
+        """Commanded to move, yet the pose has not changed for ``stuck_timeout_s``."""
+        c = self.config
+        ref = self._stuck_ref
+        commanded = abs(self._last_cmd[0]) > 1e-6 or abs(self._last_cmd[1]) > 1e-6
+        if (ref is None or not commanded or np.hypot(x - ref[0], y - ref[1]) >= 0.02
+                or abs(wrap_angle(yaw - ref[2])) >= 0.05):
+            self._stuck_ref = (x, y, yaw)
+            self._stuck_ref_s = self.time_s
+            return False
+        return c.stuck_timeout_s > 0 and self.time_s - self._stuck_ref_s >= c.stuck_timeout_s
+
+    def _start_recovery(self, x: float, y: float, yaw: float, occupancy: OccupancyGrid,
+                        why: str) -> tuple[float, float]:
+        c = self.config
+        while self._recovery_index < len(c.recovery_behaviors):
+            b = c.recovery_behaviors[self._recovery_index]
+            self._recovery_index += 1
+            if b == "back_up" and not self._backup_clear(x, y, yaw, occupancy):
+                self.recovery_log.append((self.time_s, b, "skipped: the map shows an obstacle "
+                                          "behind the robot"))
+                continue
+            self.num_recoveries += 1
+            self.recovery_log.append((self.time_s, b, why))
+            log.info("navigation goal %d: %s; recovery behaviour %d/%d: %s",
+                     self._current.goal_id, why, self._recovery_index,
+                     len(c.recovery_behaviors), b)
+            if self._recovery_anchor is None:
+                self._recovery_anchor = (x, y)
+            if b == "clear":  # a fresh costmap and plan from the current map
+                self._costmap = None
+                self._end_recovery(x, y, yaw)
+                return 0.0, 0.0
+            self._recovering = b
+            self._stuck_ref = (x, y, yaw)
+            self._stuck_ref_s = self.time_s
+            self._recovery_start_s = self.time_s
+            self._recovery_start_pose = (x, y, yaw)
+            self._recovery_turned = 0.0
+            self._recovery_last_yaw = yaw
+            return self._recover(x, y, yaw, occupancy)
+        n = len(c.recovery_behaviors)
+        self._finish(GoalState.ABORTED, f"no progress after recovery ({n} behaviours tried; "
+                     f"last trigger: {why})" if n else f"no progress ({why})")
+        return 0.0, 0.0
+
+    def _recover(self, x: float, y: float, yaw: float,
+                 occupancy: OccupancyGrid) -> tuple[float, float]:
+        c = self.config
+        b = self._recovering
+        elapsed = self.time_s - self._recovery_start_s
+        x0, y0, _ = self._recovery_start_pose
+        self._recovery_turned += abs(float(wrap_angle(yaw - self._recovery_last_yaw)))
+        self._recovery_last_yaw = yaw
+        if elapsed >= c.recovery_timeout_s:
+            self._end_recovery(x, y, yaw)
+            return 0.0, 0.0
+        if b == "back_up":
+            if np.hypot(x - x0, y - y0) >= c.backup_distance_m or \
+                    (elapsed >= c.stuck_timeout_s > 0 and self._is_stuck(x, y, yaw)):
+                self._end_recovery(x, y, yaw)
+                return 0.0, 0.0
+            self._is_stuck(x, y, yaw)
+            return -c.backup_speed_mps, 0.0
+        # rotate
+        if self._recovery_turned >= c.rotate_angle_rad - 1e-6 or \
+                (elapsed >= c.stuck_timeout_s > 0 and self._is_stuck(x, y, yaw)):
+            self._end_recovery(x, y, yaw)
+            return 0.0, 0.0
+        self._is_stuck(x, y, yaw)
+        return 0.0, c.max_angular_radps
+
+    def _end_recovery(self, x: float, y: float, yaw: float) -> None:
+        self._recovering = None
+        self._progress_pose = (x, y)
+        self._progress_s = self.time_s
+        self._stuck_ref = (x, y, yaw)
+        self._stuck_ref_s = self.time_s
+        self._clear_plan()  # replan from where the recovery left the robot
+        self._first_fail_s = None
+
+    def _backup_clear(self, x: float, y: float, yaw: float, occupancy: OccupancyGrid) -> bool:
+        """Whether the map shows no occupied cell in the strip the robot backs up through."""
+        c = self.config
+        half_l, half_w = 0.5 * c.footprint_length_m, 0.5 * c.footprint_width_m
+        g = occupancy.geometry
+        occ = occupancy.occupied_mask()
+        step = 0.5 * g.resolution_m
+        # sample the swept rectangle behind the footprint's back edge, in the robot frame
+        bx = np.arange(-half_l - c.backup_distance_m, -half_l + 1e-9, step)
+        by = np.arange(-half_w, half_w + 1e-9, step)
+        bx, by = np.meshgrid(bx, by)
+        cs, sn = np.cos(yaw), np.sin(yaw)
+        wx = x + cs * bx.ravel() - sn * by.ravel()
+        wy = y + sn * bx.ravel() + cs * by.ravel()
+        cx, cy = g.world_to_cell(wx, wy)
+        cx, cy = np.asarray(cx, np.int64), np.asarray(cy, np.int64)
+        inside = g.contains(cx, cy)
+        return not bool(occ[cy[inside], cx[inside]].any())
 
     # -- internals ----------------------------------------------------------------------------
     def _replan(self, x: float, y: float, occupancy: OccupancyGrid) -> bool:

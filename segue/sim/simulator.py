@@ -56,9 +56,11 @@ class SimConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     robot: RobotConfig = field(default_factory=RobotConfig)
     frames: FrameNames = field(default_factory=FrameNames)
-    #: (x, y, yaw) start pose in the map; None = the world's spawn pose, else the free pose
-    #: nearest the map origin
+    #: (x, y, yaw) start pose in the map; None = the world's spawn pose (the embedded world's
+    #: own, or a shared world's documented one from sim/data/start_poses.yaml), else the pose
+    #: nearest the map origin with ``start_clearance_m`` of open space around it
     start_pose: tuple[float, ...] | None = None
+    start_clearance_m: float = 1.0  #: clearance the fallback start-pose search demands [m]
     physics_dt_s: float = 0.02  #: robot integration step inside :meth:`Simulator.step`
     enable_lidar: bool = True
     enable_camera: bool = True
@@ -67,6 +69,7 @@ class SimConfig:
     def __post_init__(self) -> None:
         check(self.physics_dt_s > 0, "physics_dt_s must be > 0")
         check(self.num_threads >= 0, "num_threads must be >= 0")
+        check(self.start_clearance_m >= 0, "start_clearance_m must be >= 0")
         if self.start_pose is not None:
             sp = tuple(float(v) for v in self.start_pose)
             check(len(sp) == 3 and all(np.isfinite(sp)), "start_pose must be (x, y, yaw)")
@@ -100,7 +103,8 @@ class Simulator:
         self.lidar = Lidar(c.lidar)
         self.camera = Camera(c.camera, world, self.caster, num_threads=c.num_threads)
         self.collision = CollisionModel(world, c.robot)
-        start = c.start_pose or world.spawn_pose or find_free_pose(self.collision, (0.0, 0.0))
+        start = c.start_pose or world.spawn_pose or find_free_pose(
+            self.collision, (0.0, 0.0), min_clearance_m=c.start_clearance_m)
         self.robot = DiffDriveRobot(c.robot, self.collision, start)
         self.time_s = 0.0
         self._T_map_odom = pose2d_to_T(*start)  # odometry starts at the start pose
@@ -223,19 +227,32 @@ def _next_tick(scheduled: float, period: float, now: float) -> float:
     return nxt
 
 
-def find_free_pose(collision: CollisionModel, near_xy=(0.0, 0.0), max_radius_m: float = 20.0,
-                   step_m: float = 0.1) -> tuple[float, float, float]:
-    """The collision-free pose (yaw 0) nearest ``near_xy`` on rings of ``step_m``, as used for
-    worlds without a spawn pose. Raises ValueError if none lies within ``max_radius_m``."""
+def find_free_pose(collision: CollisionModel, near_xy=(0.0, 0.0), min_clearance_m: float = 1.0,
+                   max_radius_m: float = 20.0, step_m: float = 0.1) -> tuple[float, float, float]:
+    """The pose (yaw 0) nearest ``near_xy``, searched on rings ``step_m`` apart, whose centre is
+    at least ``min_clearance_m`` [m] from every obstacle of the collision slice (and never less
+    than the footprint's circumscribed radius). The default 1 m is open space: the Jackal's
+    0.33 m circumscribed radius plus the VLP-16's 0.4 m minimum range (closer obstacles are not
+    in the first scans, so the robot would plan into them) plus room to turn on the spot.
+
+    Used for worlds without a spawn pose or a documented start pose
+    (``segue/sim/data/start_poses.yaml``). Raises ValueError if no such pose lies within
+    ``max_radius_m``.
+    """
+    need = max(float(min_clearance_m), collision.radius)
     x0, y0 = (float(v) for v in near_xy)
-    if not collision.collides(x0, y0, 0.0) and collision.clearance_m(x0, y0) > 0.3:
+
+    def ok(x: float, y: float) -> bool:
+        return collision.clearance_m(x, y) >= need and not collision.collides(x, y, 0.0)
+
+    if ok(x0, y0):
         return (x0, y0, 0.0)
     r = step_m
-    while r <= max_radius_m:
+    while r <= max_radius_m + 1e-9:
         n = max(8, int(2 * np.pi * r / step_m))
         for a in np.linspace(0.0, 2 * np.pi, n, endpoint=False):
             x, y = x0 + r * np.cos(a), y0 + r * np.sin(a)
-            if collision.clearance_m(x, y) > 0.3 and not collision.collides(x, y, 0.0):
+            if ok(x, y):
                 return (float(x), float(y), 0.0)
         r += step_m
-    raise ValueError(f"no collision-free pose within {max_radius_m} m of {near_xy}")
+    raise ValueError(f"no pose with {need:.2f} m clearance within {max_radius_m} m of {near_xy}")

@@ -24,13 +24,14 @@ import os
 import xml.etree.ElementTree as ET
 from collections import Counter
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
 from segue.grid import FREE, OCCUPIED, GridGeometry, OccupancyGrid
 from segue.sim import meshes
-from segue.sim.classes import ClassTable, default_table
+from segue.sim.classes import DATA_DIR, ClassTable, default_table
 from segue.transforms import make_T, pose_to_T
 
 log = logging.getLogger(__name__)
@@ -572,6 +573,30 @@ def default_model_paths(world_path: Path) -> list[Path]:
     return paths
 
 
+START_POSES_PATH = DATA_DIR / "start_poses.yaml"
+
+
+@lru_cache(maxsize=4)
+def _start_pose_table(path: Path) -> dict[str, tuple[float, float, float]]:
+    import yaml
+
+    raw = yaml.safe_load(Path(path).read_text()) or {}
+    table = {}
+    for name, entry in raw.items():
+        pose = entry.get("pose") if isinstance(entry, dict) else None
+        if pose is None or len(pose) != 3 or not all(np.isfinite(np.asarray(pose, float))):
+            raise WorldError(f"{path}: start pose of {name!r} must be [x_m, y_m, yaw_rad]")
+        table[str(name)] = (float(pose[0]), float(pose[1]), float(pose[2]))
+    return table
+
+
+def default_start_pose(name: str, path: str | Path = START_POSES_PATH
+                       ) -> tuple[float, float, float] | None:
+    """The documented start pose (x [m], y [m], yaw [rad]) of a shared world by its name (the
+    .world file's stem), from ``segue/sim/data/start_poses.yaml``; None when it is not listed."""
+    return _start_pose_table(Path(path)).get(name)
+
+
 def load_world(path: str | Path, model_paths: list[str | Path] | None = None,
                class_table: ClassTable | None = None, default_class: str | None = None,
                primitive_segments: int = 24, name: str | None = None) -> World:
@@ -592,7 +617,10 @@ def load_world(path: str | Path, model_paths: list[str | Path] | None = None,
     root = _parse_xml(path, report)
     imp = _Importer(path, mp, table, report, primitive_segments)
     imp.world(root)
-    return _assemble(imp.pieces, imp.models, report, name or path.stem)
+    world = _assemble(imp.pieces, imp.models, report, name or path.stem)
+    # Gazebo worlds carry no robot: the shared worlds' start poses come from the package's table
+    world.spawn_pose = default_start_pose(world.name)
+    return world
 
 
 def _assemble(pieces, models, report, name) -> World:

@@ -236,3 +236,95 @@ def test_reaches_another_room_planning_on_its_own_lidar_map():
     assert server.state() == GoalState.SUCCEEDED, server.status_text()
     assert sim.robot.num_bumps == 0
     assert np.hypot(sim.robot_pose[0] - 3.5, sim.robot_pose[1] + 2.0) <= 0.25
+
+
+class _InvisibleWall:
+    """A collision model with a box x >= x_m (up to x_max_m), y in y_range, that the robot's map
+    does not show (as an obstacle inside the LiDAR's minimum range would be): the footprint's
+    corners may not enter it."""
+
+    def __init__(self, x_m, y_range=(-np.inf, np.inf), x_max_m=np.inf):
+        self.x_m = x_m
+        self.x_max_m = x_max_m
+        self.y_range = y_range
+        cfg = RobotConfig()
+        self.corners = np.array([[sx * cfg.length_m / 2, sy * cfg.width_m / 2]
+                                 for sx in (-1, 1) for sy in (-1, 1)])
+
+    def collides(self, x, y, yaw):
+        c, s = np.cos(yaw), np.sin(yaw)
+        px = x + c * self.corners[:, 0] - s * self.corners[:, 1]
+        py = y + s * self.corners[:, 0] + c * self.corners[:, 1]
+        lo, hi = self.y_range
+        return bool(np.any((px >= self.x_m) & (px <= self.x_max_m) & (py >= lo) & (py <= hi)))
+
+
+def test_jackal_sized_defaults():
+    cfg = NavigationConfig()
+    assert cfg.planner.robot_radius_m == pytest.approx(RobotConfig().circumscribed_radius_m,
+                                                       abs=1e-3)
+    assert cfg.planner.robot_radius_m > 0.33 and cfg.lookahead_m <= 0.3
+    assert cfg.recovery_behaviors[0] == "clear" and "back_up" in cfg.recovery_behaviors
+    with pytest.raises(Exception, match="recovery_behaviors"):
+        NavigationConfig(recovery_behaviors=("dance",))
+
+
+def test_wedged_robot_runs_recovery_then_aborts():
+    """Blocked by something its map never shows: clear, back up, rotate, ..., then ABORTED."""
+    g = grid()
+    robot = DiffDriveRobot(RobotConfig(), _InvisibleWall(3.0), (1.0, 2.0, 0.0))
+    server = NavigationServer()
+    server.send_goal(Pose2D(5.0, 2.0, 0.0))
+    xs = []
+    t = 0.0
+    while t < 200 and server.state() in (GoalState.PENDING, GoalState.ACTIVE):
+        robot.set_cmd_vel(*server.step(0.05, robot.pose, g))
+        robot.step(0.05)
+        xs.append(robot.pose[0])
+        t += 0.05
+    assert server.state() == GoalState.ABORTED
+    assert "no progress after recovery" in server.status_text()
+    done = [b for _, b, why in server.recovery_log if not why.startswith("skipped")]
+    assert done == list(server.config.recovery_behaviors)
+    assert "not moving" in server.recovery_log[0][2]
+    xs = np.array(xs)
+    front = 3.0 - RobotConfig().length_m / 2
+    assert xs.max() <= front + 1e-6  # never through the wall
+    # it backed up at least once by about backup_distance_m from the wall
+    assert xs[np.argmax(xs):].min() <= xs.max() - 0.25
+    assert t < 90.0  # gave up in bounded time, not at the 200 s cap
+
+
+def test_recovery_lets_the_robot_go_around_what_it_finally_sees():
+    """The robot wedges against an obstacle, backs up, and once the map shows it (as the LiDAR
+    would past its minimum range) replans around it and reaches the goal."""
+    blocker = (1.6, 2.4)  # an obstacle strip x in [3, 3.3], y in [1.6, 2.4]
+    seen = grid()
+    cy0, cy1 = int(blocker[0] / RES), int(blocker[1] / RES)
+    seen.data[cy0:cy1, 60:66] = OCCUPIED
+    robot = DiffDriveRobot(RobotConfig(), _InvisibleWall(3.0, blocker, 3.3), (1.0, 2.0, 0.0))
+    server = NavigationServer()
+    server.send_goal(Pose2D(5.0, 2.0, 0.0))
+    state = {"backed": False}
+
+    def occupancy(_t):
+        if server.recovering == "back_up":
+            state["backed"] = True
+        return seen if state["backed"] else grid()
+
+    drive(server, robot, occupancy, max_s=120)
+    assert server.state() == GoalState.SUCCEEDED, server.status_text()
+    assert server.num_recoveries >= 2  # clear, then back up
+    assert [b for _, b, _ in server.recovery_log][:2] == ["clear", "back_up"]
+
+
+def test_back_up_is_skipped_when_the_map_shows_an_obstacle_behind():
+    g = grid()
+    g.data[:, 25:27] = OCCUPIED  # a wall at x = 1.25..1.35, within 0.3 m of the back edge
+    robot = DiffDriveRobot(RobotConfig(), _InvisibleWall(2.0), (1.6, 2.0, 0.0))
+    server = NavigationServer(NavigationConfig(recovery_behaviors=("back_up", "rotate")))
+    server.send_goal(Pose2D(4.0, 2.0, 0.0))
+    drive(server, robot, lambda t: g, max_s=120)
+    assert server.state() == GoalState.ABORTED
+    assert server.recovery_log[0][1] == "back_up" and "skipped" in server.recovery_log[0][2]
+    assert server.recovery_log[1][1] == "rotate"
