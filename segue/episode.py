@@ -89,6 +89,10 @@ class EpisodeConfig:
     navigation: Any = field(default_factory=_navigation_config)  #: sim NavigationConfig
     semantic: Any = field(default_factory=_semantic_config)  #: mapping.SemanticMapConfig
     projection_config: Any = field(default_factory=_projection_config)  #: ProjectionConfig
+    #: threads of numpy's BLAS while the episode runs (0 = leave as is). Its matrices are small
+    #: (a frame's patches times the head), and idle OpenBLAS threads spin: with the default two
+    #: threads an episode spent most of its CPU time in the kernel (sys time) for nothing
+    blas_threads: int = 1
 
     def __post_init__(self) -> None:
         check(self.max_sim_time_s > 0, "max_sim_time_s must be > 0")
@@ -99,6 +103,7 @@ class EpisodeConfig:
         check(self.metrics_period_s > 0, "metrics_period_s must be > 0")
         check(self.semantic_period_s >= 0, "semantic_period_s must be >= 0")
         check(self.projection in PROJECTIONS, f"projection must be one of {PROJECTIONS}")
+        check(self.blas_threads >= 0, "blas_threads must be >= 0 (0 = leave as is)")
 
 
 @dataclass
@@ -145,10 +150,30 @@ def _load_world(world):
     return world
 
 
+def _blas_limit(threads: int):
+    """A context that holds numpy's BLAS at ``threads`` threads (threadpoolctl), or does nothing
+    (``threads`` 0, or threadpoolctl missing)."""
+    import contextlib
+
+    if threads <= 0:
+        return contextlib.nullcontext()
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - python3-threadpoolctl is a dependency
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=threads, user_api="blas")
+
+
 def run_episode(world, method: str, config: EpisodeConfig | None = None,
                 seed: int = 0) -> EpisodeResult:
     """Run ``method`` (a strategy name) on ``world`` (a ``segue.sim.world.World``, a .world path,
     or ``"embedded"``) until the explorer finishes or a budget runs out."""
+    cfg = config or EpisodeConfig()
+    with _blas_limit(cfg.blas_threads):
+        return _run_episode(world, method, cfg, seed)
+
+
+def _run_episode(world, method: str, cfg: EpisodeConfig, seed: int) -> EpisodeResult:
     from segue.core import OccupancyMapper
     from segue.mapping.metrics import average_entropy, coverage
     from segue.mapping.projection import project_depth, project_points
@@ -159,7 +184,6 @@ def run_episode(world, method: str, config: EpisodeConfig | None = None,
     from segue.sim.simulator import Simulator
     from segue.transforms import invert
 
-    cfg = config or EpisodeConfig()
     wall0 = time.perf_counter()
     timings = {k: 0.0 for k in ("sim", "occupancy", "perception", "semantic", "explorer",
                                 "navigation", "metrics")}

@@ -57,6 +57,7 @@ def header_of(smap: SemanticMap) -> dict:
         "head_checksum": smap.head.checksum,
         "fusion": smap.config.fusion,
         "convergence_ratio": smap.config.convergence_ratio,
+        "convergence_test": smap.config.convergence_test,
         "num_cells": smap.num_observed_cells,
     }
 

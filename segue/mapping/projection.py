@@ -73,22 +73,26 @@ class ProjectionDrops:
 
 
 class Projection(tuple):
-    """``(points_map, features, drops)`` with extra attributes ``logits``, ``ranges_m``, ``uv``.
+    """``(points_map, features, drops)`` with extra attributes ``logits``, ``ranges_m``, ``uv``,
+    ``T_map_cam``.
 
     Unpacks as the contract's 3-tuple (like ``os.stat_result``); ``points_map`` (K, 3) float64 [m],
     ``features`` (K, N) float32, ``logits`` (K, M) float32 or None, ``ranges_m`` (K,) float64
-    camera-to-point [m], ``uv`` (K, 2) float64 pixels.
+    camera-to-point [m], ``uv`` (K, 2) float64 pixels, ``T_map_cam`` (4, 4) the camera's pose
+    (for the semantic map's convergence checkpoints) or None.
     """
 
     logits: np.ndarray | None
     ranges_m: np.ndarray
     uv: np.ndarray
+    T_map_cam: np.ndarray | None
 
-    def __new__(cls, points_map, features, drops, logits, ranges_m, uv):
+    def __new__(cls, points_map, features, drops, logits, ranges_m, uv, T_map_cam=None):
         self = super().__new__(cls, (points_map, features, drops))
         self.logits = logits
         self.ranges_m = ranges_m
         self.uv = uv
+        self.T_map_cam = T_map_cam
         return self
 
     @property
@@ -184,7 +188,8 @@ def project_points(points_sensor: np.ndarray, camera: PinholeCamera, T_cam_senso
     feats, logits = patch_features.sample(uv)
     points_map = transform_points(T_map_sensor, p)
     ranges = np.linalg.norm(p_cam, axis=1)
-    return Projection(points_map, feats, drops, logits, ranges, uv)
+    return Projection(points_map, feats, drops, logits, ranges, uv,
+                      camera_pose_in_map(T_map_sensor, T_cam_sensor))
 
 
 def project_depth(frame: CameraFrame, patch_features: PatchFeatures,
@@ -229,8 +234,9 @@ def project_depth(frame: CameraFrame, patch_features: PatchFeatures,
     uv, p_cam, r = uv[inside], p_cam[inside], r[inside]
     drops.kept = len(r)
     feats, logits = patch_features.sample(uv)
-    points_map = transform_points(np.asarray(frame.T_map_cam, dtype=np.float64), p_cam)
-    return Projection(points_map, feats, drops, logits, r, uv)
+    T_map_cam = np.asarray(frame.T_map_cam, dtype=np.float64)
+    points_map = transform_points(T_map_cam, p_cam)
+    return Projection(points_map, feats, drops, logits, r, uv, T_map_cam)
 
 
 def camera_pose_in_map(T_map_sensor: np.ndarray, T_cam_sensor: np.ndarray) -> np.ndarray:

@@ -4,7 +4,9 @@ Dense storage over one fixed grid (no growth, no sparse slots, no logit cache); 
 arithmetic as the C++ store: per cell ``x_new = (w_old * x_old + sum w_i x_i) / (w_old + sum w_i)``
 with ``x_old`` the stored fp16 feature, fused logits the same weighted mean of the observations'
 logits (or ``g(x_new)`` when no logits are given), score ``H(softmax(l)) / ln M`` and the ratio
-convergence test. Used by the tests and by bench/bench_fusion.py as the side-by-side baseline.
+convergence test, on every update (``convergence_test="update"``) or at :meth:`checkpoint`
+calls over the cells updated since the last one (``"checkpoint"``). Used by the tests and by
+bench/bench_fusion.py as the side-by-side baseline.
 """
 from __future__ import annotations
 
@@ -28,10 +30,14 @@ class ReferenceFusion:
     """Dense numpy semantic fusion on one grid."""
 
     def __init__(self, geometry: GridGeometry, head: LinearHead,
-                 convergence_ratio: float = 1.1) -> None:
+                 convergence_ratio: float = 1.1, convergence_test: str = "update") -> None:
+        if convergence_test not in ("update", "checkpoint"):
+            raise ValueError(f"convergence_test must be 'update' or 'checkpoint', not "
+                             f"{convergence_test!r}")
         self.geometry = geometry
         self.head = head
         self.ratio = convergence_ratio
+        self.convergence_test = convergence_test
         n, m, c = head.feature_dim, head.num_classes, geometry.size
         self.features = np.zeros((c, n), dtype=np.float16)
         self.logits = np.zeros((c, m), dtype=np.float32)
@@ -39,6 +45,8 @@ class ReferenceFusion:
         self.score = np.ones(c, dtype=np.float32)
         self.classes = np.full(c, -1, dtype=np.int16)
         self.converged = np.zeros(c, dtype=np.uint8)
+        self.reference_score = np.full(c, np.nan, dtype=np.float32)  # at the last checkpoint
+        self.dirty = np.zeros(c, dtype=bool)  # updated since the last checkpoint
 
     def integrate(self, points_map, features, logits=None, weights=None) -> int:
         """Fuse K observations; returns the number of touched cells."""
@@ -79,12 +87,29 @@ class ReferenceFusion:
         s1 = normalized_entropy(l_new)
         s0 = self.score[cells]
         old = w_old > 0
-        newly = old & (self.converged[cells] == 0) & (s0 < self.ratio * s1)
-        self.converged[cells[newly]] = 1
+        if self.convergence_test == "update":
+            newly = old & (self.converged[cells] == 0) & (s0 < self.ratio * s1)
+            self.converged[cells[newly]] = 1
+        else:
+            self.dirty[cells] = True
         self.score[cells] = s1
         self.classes[cells] = np.argmax(l_new, axis=1).astype(np.int16)
         self.weight[cells] = w_new
         return int(cells.size)
+
+    def checkpoint(self) -> int:
+        """The checkpoint test over the cells updated since the last checkpoint (see
+        segue.mapping.semantic_map); returns how many converged."""
+        if self.convergence_test != "checkpoint":
+            return 0
+        cells = np.flatnonzero(self.dirty)
+        s0 = self.reference_score[cells]
+        s1 = self.score[cells]
+        newly = ~np.isnan(s0) & (self.converged[cells] == 0) & (s0 < self.ratio * s1)
+        self.converged[cells[newly]] = 1
+        self.reference_score[cells] = s1
+        self.dirty[:] = False
+        return int(newly.sum())
 
     def score_grid(self) -> np.ndarray:
         return self.score.reshape(self.geometry.shape)

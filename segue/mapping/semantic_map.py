@@ -13,10 +13,18 @@ of each observation's range r from the camera. g is affine, so the fused logits 
 mean of the observations' logits; pass per-point logits (sampled from the extractor's patch
 logits) to :meth:`SemanticMap.integrate` to avoid applying g per cell.
 
-Convergence (the paper's ratio test): when a cell that already held a feature and is not yet
-converged is updated and its score goes from s0 to s1, it converges if ``s0 / s1 <
-convergence_ratio`` (1.1). The first observation (from "no feature", score 1) never converges a
-cell. Converged cells keep being updated but leave pose scoring.
+Convergence (the paper's ratio test, "a cell whose score stops falling"): ``s_prev / s_new <
+convergence_ratio`` (1.1) converges a cell, which then leaves pose scoring (it keeps being
+updated). With ``convergence_test="checkpoint"`` (the default) s_prev and s_new are the cell's
+scores at two *convergence checkpoints*, i.e. after views from two distinct viewpoints: a
+checkpoint is taken whenever the camera has moved ``checkpoint_distance_m`` from where the last
+one was taken (:meth:`SemanticMap.observe_viewpoint`, called by :meth:`integrate` and
+:meth:`integrate_projection` with the frame's camera pose), or when the owner calls
+:meth:`SemanticMap.checkpoint`. Only cells updated since the last checkpoint are tested; a cell's
+first checkpoint only records its score (its first feature never converges it). With
+``convergence_test="update"`` the test runs on every update, against the score before that
+frame: at camera rate two frames from nearly the same place barely differ, so nearly every cell
+converged on its second frame, however far away it was seen (kept for comparison).
 
 Cells live in a global lattice anchored at the first geometry; :meth:`SemanticMap.align_to`
 re-indexes onto a grown or shifted grid without moving or losing any fused feature (cells that
@@ -36,6 +44,7 @@ from segue.grid import GridGeometry
 from segue.perception.heads import LinearHead
 
 FUSION_MODES = ("mean", "distance_weighted")
+CONVERGENCE_TESTS = ("checkpoint", "update")
 
 
 @dataclass(frozen=True)
@@ -45,6 +54,14 @@ class SemanticMapConfig:
     fusion: str = "mean"  #: "mean" (VLMaps) or "distance_weighted"
     distance_weight_half_m: float = 3.0  #: range at which an observation weighs 0.5 [m]
     convergence_ratio: float = 1.1  #: converged when s_prev / s_new < this
+    #: "checkpoint": the ratio test compares a cell's scores at two convergence checkpoints
+    #: (distinct viewpoints); "update": at every update, against the previous frame's score
+    convergence_test: str = "checkpoint"
+    #: a checkpoint is taken when the camera is this far (horizontally) from the last one [m]
+    checkpoint_distance_m: float = 1.0
+    #: ... or has turned this much since it [rad] (inf = never: turning on the spot shows the
+    #: cells that stay in view from the same place)
+    checkpoint_angle_rad: float = math.inf
     chunk_cells: int = 4096  #: slots allocated at a time
     logit_cache_cells: int = 16384  #: cells whose fp32 fused logits are cached
 
@@ -52,6 +69,10 @@ class SemanticMapConfig:
         check(self.fusion in FUSION_MODES, f"fusion must be one of {FUSION_MODES}")
         check(self.distance_weight_half_m > 0, "distance_weight_half_m must be > 0")
         check(self.convergence_ratio > 1.0, "convergence_ratio must be > 1")
+        check(self.convergence_test in CONVERGENCE_TESTS,
+              f"convergence_test must be one of {CONVERGENCE_TESTS}")
+        check(self.checkpoint_distance_m > 0, "checkpoint_distance_m must be > 0")
+        check(self.checkpoint_angle_rad > 0, "checkpoint_angle_rad must be > 0")
         check(self.chunk_cells >= 1, "chunk_cells must be >= 1")
         check(self.logit_cache_cells >= 1, "logit_cache_cells must be >= 1")
 
@@ -70,6 +91,7 @@ class IntegrateStats:
     cells_new: int = 0
     cells_converged: int = 0
     logit_cache_misses: int = 0
+    checkpoints: int = 0  #: convergence checkpoints taken (before fusing)
 
     @property
     def dropped(self) -> int:
@@ -97,7 +119,9 @@ class SemanticMap:
         self._store = _core.FeatureStore(
             head.feature_dim, head.num_classes, head.weight, head.bias,
             convergence_ratio=c.convergence_ratio, chunk_cells=c.chunk_cells,
-            logit_cache_cells=c.logit_cache_cells)
+            logit_cache_cells=c.logit_cache_cells, convergence_test=c.convergence_test)
+        self._checkpoint_pose: np.ndarray | None = None  # T_map_cam of the last checkpoint
+        self.num_checkpoints = 0  #: convergence checkpoints taken so far
         #: Cell (0, 0) of the global lattice is cell (0, 0) of the first geometry.
         self._anchor = GridGeometry(1, 1, geometry.resolution_m, geometry.origin_x_m,
                                     geometry.origin_y_m)
@@ -159,18 +183,66 @@ class SemanticMap:
         inside = self._set_window(geometry)
         return self.num_observed_cells - inside
 
+    # -- convergence checkpoints --------------------------------------------------------------
+    def checkpoint(self) -> dict[str, int]:
+        """Take a convergence checkpoint now: every cell updated since the last one is tested
+        (s at the last checkpoint / s now < convergence_ratio converges it) or, at its first
+        checkpoint, only recorded. Returns cells_tested, cells_converged, cells_registered. A
+        no-op with ``convergence_test="update"``."""
+        if self.config.convergence_test != "checkpoint":
+            return {"cells_tested": 0, "cells_converged": 0, "cells_registered": 0}
+        self.num_checkpoints += 1
+        return dict(self._store.checkpoint(self._slot, self._score, self._converged,
+                                           self._core_geometry, *self._origin_g))
+
+    def observe_viewpoint(self, T_map_cam: np.ndarray) -> dict[str, int] | None:
+        """Tell the map where the camera is (before fusing a frame taken there); takes a
+        checkpoint when it is ``checkpoint_distance_m`` (horizontally) from the last checkpoint's
+        camera position, or has turned ``checkpoint_angle_rad`` from its heading. Returns the
+        checkpoint's counts, or None when none was taken. The first call only records the pose.
+        """
+        T = np.asarray(T_map_cam, dtype=np.float64)
+        if T.shape != (4, 4) or not np.isfinite(T).all():
+            raise ValueError("T_map_cam must be a finite 4x4 transform")
+        if self.config.convergence_test != "checkpoint":
+            return None
+        last = self._checkpoint_pose
+        if last is None:
+            self._checkpoint_pose = T.copy()
+            return None
+        c = self.config
+        moved = float(np.hypot(T[0, 3] - last[0, 3], T[1, 3] - last[1, 3]))
+        turned = 0.0
+        if math.isfinite(c.checkpoint_angle_rad):
+            # heading of the optical axis (z) in the map's x-y plane
+            a = math.atan2(T[1, 2], T[0, 2]) - math.atan2(last[1, 2], last[0, 2])
+            turned = abs(math.atan2(math.sin(a), math.cos(a)))
+        if moved < c.checkpoint_distance_m and turned < c.checkpoint_angle_rad:
+            return None
+        self._checkpoint_pose = T.copy()
+        return self.checkpoint()
+
+    @property
+    def pending_checkpoint_cells(self) -> int:
+        """Cells updated since the last checkpoint (tested at the next one)."""
+        return int(self._store.pending_checkpoint_cells)
+
     # -- fusion -------------------------------------------------------------------------------
     def integrate(self, points_map: np.ndarray, features: np.ndarray,
                   weights: np.ndarray | None = None, logits: np.ndarray | None = None,
-                  ranges_m: np.ndarray | None = None) -> IntegrateStats:
+                  ranges_m: np.ndarray | None = None,
+                  T_map_cam: np.ndarray | None = None) -> IntegrateStats:
         """Fuse K observations into the cells under ``points_map`` (K, 3) (x, y used) [m].
 
         ``features`` (K, N) float32 or float16; ``logits`` (K, M) the head's logits of those
         features (optional, much faster); ``weights`` (K,) extra positive weights; ``ranges_m``
-        (K,) camera-to-point ranges, required by ``fusion="distance_weighted"``. Points with
-        NaN/Inf, outside the grid, with bad weights or non-finite features are dropped and
+        (K,) camera-to-point ranges, required by ``fusion="distance_weighted"``; ``T_map_cam``
+        the camera pose of the frame, for the convergence checkpoints (:meth:`observe_viewpoint`
+        runs first; without it only explicit :meth:`checkpoint` calls test convergence). Points
+        with NaN/Inf, outside the grid, with bad weights or non-finite features are dropped and
         counted, never fused.
         """
+        cp = None if T_map_cam is None else self.observe_viewpoint(T_map_cam)
         pts = np.ascontiguousarray(points_map, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] < 2:
             raise ValueError(f"points_map must be (K, 3), got shape {pts.shape}")
@@ -199,12 +271,18 @@ class SemanticMap:
             w = np.ascontiguousarray(w, dtype=np.float32)
         raw = self._store.integrate(self._slot, self._score, self._converged, self._core_geometry,
                                     self._origin_g[0], self._origin_g[1], pts, feats, lg, w)
-        return IntegrateStats(**raw)
+        stats = IntegrateStats(**raw)
+        if cp is not None:
+            stats.checkpoints = 1
+            stats.cells_converged += int(cp["cells_converged"])
+        return stats
 
     def integrate_projection(self, projection) -> IntegrateStats:
-        """Fuse the output of :mod:`segue.mapping.projection` (uses its logits and ranges)."""
+        """Fuse the output of :mod:`segue.mapping.projection` (uses its logits, ranges and
+        camera pose)."""
         return self.integrate(projection.points_map, projection.features,
-                              logits=projection.logits, ranges_m=projection.ranges_m)
+                              logits=projection.logits, ranges_m=projection.ranges_m,
+                              T_map_cam=getattr(projection, "T_map_cam", None))
 
     # -- dense views (on the current grid) ----------------------------------------------------
     def score_grid(self, copy: bool = False) -> np.ndarray:

@@ -140,6 +140,28 @@ def surface_cosines(depth_m: np.ndarray, camera: PinholeCamera) -> np.ndarray:
 
 
 _RAY_CACHE: dict[PinholeCamera, np.ndarray] = {}
+_BORDER_CACHE: dict[tuple, np.ndarray] = {}
+
+
+def _border_factor(h: int, w: int, fraction: float, min_quality: float) -> np.ndarray:
+    """(H, W) float32: min_quality at the image edge rising smoothly to 1 at ``fraction`` of the
+    shorter side (cached per image size and parameters)."""
+    key = (h, w, fraction, min_quality)
+    f = _BORDER_CACHE.get(key)
+    if f is None:
+        band = fraction * min(h, w)
+        u = np.arange(w, dtype=np.float32)
+        v = np.arange(h, dtype=np.float32)
+        du = np.minimum(u + 0.5, w - 0.5 - u)
+        dv = np.minimum(v + 0.5, h - 0.5 - v)
+        dist = np.minimum(du[None, :], dv[:, None])
+        t = np.clip(dist / band, 0.0, 1.0)
+        smooth = t * t * (3.0 - 2.0 * t)
+        f = (min_quality + (1.0 - min_quality) * smooth).astype(np.float32)
+        if len(_BORDER_CACHE) > 8:
+            _BORDER_CACHE.clear()
+        _BORDER_CACHE[key] = f
+    return f
 
 
 def _rays(camera: PinholeCamera) -> np.ndarray:
@@ -185,26 +207,29 @@ class SimulatedExtractor:
         """Restart the noise sequence (the next frame gets the first frame's noise)."""
         self._frames = 0
 
-    def view_quality(self, frame: CameraFrame) -> np.ndarray:
-        """q in [0, 1] per pixel (H, W) float32; 0 where there is no depth."""
+    def view_quality(self, frame: CameraFrame, reference: bool = False) -> np.ndarray:
+        """q in [0, 1] per pixel (H, W) float32; 0 where there is no depth.
+
+        Distance and incidence terms in C++ (``segue._core.simulated_view_quality``); with
+        ``reference`` the numpy formulation (the same numbers to float rounding, tested).
+        """
         c = self.config
         depth = self._depth(frame)
         h, w = depth.shape
-        with np.errstate(invalid="ignore"):
-            q = 1.0 / (1.0 + (depth / c.distance_half_m) ** 2)
-        q = np.where(np.isfinite(depth) & (depth > 0), q, 0.0).astype(np.float32)
-        if c.angle_exponent > 0:
-            q *= surface_cosines(depth, frame.camera) ** c.angle_exponent
+        from segue.perception.base import _core_module
+
+        core = None if reference else _core_module()
+        if core is not None:
+            q = core.simulated_view_quality(np.ascontiguousarray(depth), _rays(frame.camera),
+                                            float(c.distance_half_m), float(c.angle_exponent))
+        else:
+            with np.errstate(invalid="ignore"):
+                q = 1.0 / (1.0 + (depth / c.distance_half_m) ** 2)
+            q = np.where(np.isfinite(depth) & (depth > 0), q, 0.0).astype(np.float32)
+            if c.angle_exponent > 0:
+                q *= surface_cosines(depth, frame.camera) ** c.angle_exponent
         if c.border_fraction > 0 and c.border_min_quality < 1:
-            band = c.border_fraction * min(h, w)
-            u = np.arange(w, dtype=np.float32)
-            v = np.arange(h, dtype=np.float32)
-            du = np.minimum(u + 0.5, w - 0.5 - u)
-            dv = np.minimum(v + 0.5, h - 0.5 - v)
-            dist = np.minimum(du[None, :], dv[:, None])
-            t = np.clip(dist / band, 0.0, 1.0)
-            smooth = t * t * (3.0 - 2.0 * t)
-            q *= c.border_min_quality + (1.0 - c.border_min_quality) * smooth
+            q *= _border_factor(h, w, c.border_fraction, c.border_min_quality)
         return q
 
     def _depth(self, frame: CameraFrame) -> np.ndarray:

@@ -370,12 +370,18 @@ struct FeatureStore::Chunk {
         gy(new int32_t[cells]),
         cache(new int32_t[cells]),
         cls(new int16_t[cells]),
-        conv(new uint8_t[cells]) {}
+        conv(new uint8_t[cells]),
+        ref(new float[cells]),
+        dirty(new uint8_t[cells]) {}
   std::unique_ptr<half[]> feat;
   std::unique_ptr<float[]> weight, score;
   std::unique_ptr<int32_t[]> gx, gy, cache;
   std::unique_ptr<int16_t[]> cls;
   std::unique_ptr<uint8_t[]> conv;
+  // kCheckpoint: score at the last checkpoint that saw the cell updated (NaN: none yet), and
+  // whether it was updated since the last checkpoint.
+  std::unique_ptr<float[]> ref;
+  std::unique_ptr<uint8_t[]> dirty;
 };
 
 struct FeatureStore::Impl {
@@ -391,6 +397,8 @@ struct FeatureStore::Impl {
   std::vector<float> fsum, lsum, wsum, x_old, x_new, l_old, l_new;
   std::vector<int32_t> count;
   std::vector<uint8_t> bad;
+  // kCheckpoint: slots updated since the last checkpoint (each once).
+  std::vector<int64_t> dirty_slots;
 };
 
 FeatureStore::FeatureStore(const FusionConfig& config, const float* head_weight,
@@ -427,6 +435,8 @@ FeatureStore::Chunk& FeatureStore::newSlot(int64_t* slot) {
   c.cache[o] = -1;
   c.cls[o] = -1;
   c.conv[o] = 0;
+  c.ref[o] = std::numeric_limits<float>::quiet_NaN();
+  c.dirty[o] = 0;
   std::memset(static_cast<void*>(&c.feat[o * config_.feature_dim]), 0,
               sizeof(half) * config_.feature_dim);
   return c;
@@ -634,6 +644,7 @@ FusionStats FeatureStore::integrate(const FusionGrids& grids, const double* poin
   im.l_old.resize(m);
   im.l_new.resize(m);
   const float ratio = static_cast<float>(config_.convergence_ratio);
+  const bool at_checkpoints = config_.convergence_test == ConvergenceTest::kCheckpoint;
   for (std::size_t j = 0; j < T; ++j) {
     if (im.count[j] == 0 || !(im.wsum[j] > 0.0f)) continue;  // everything dropped
     int64_t slot = im.prev_slot[j];
@@ -678,7 +689,12 @@ FusionStats FeatureStore::integrate(const FusionGrids& grids, const double* poin
     const float s1 = entropy_kernel(l_new, m, &cls);
     const float s0 = c->score[o];
     uint8_t conv = c->conv[o];
-    if (!is_new && !conv && s0 < ratio * s1) {
+    if (at_checkpoints) {
+      if (!c->dirty[o]) {
+        c->dirty[o] = 1;
+        im.dirty_slots.push_back(slot);
+      }
+    } else if (!is_new && !conv && s0 < ratio * s1) {
       conv = 1;
       ++st.cells_converged;
     }
@@ -692,6 +708,44 @@ FusionStats FeatureStore::integrate(const FusionGrids& grids, const double* poin
     st.points_fused += im.count[j];
   }
   return st;
+}
+
+CheckpointStats FeatureStore::checkpoint(const FusionGrids& grids) {
+  CheckpointStats st;
+  Impl& im = *impl_;
+  if (config_.convergence_test != ConvergenceTest::kCheckpoint) return st;
+  const GridGeometry& g = grids.geometry;
+  if (g.size() > 0 && !grids.converged)
+    throw std::invalid_argument("FeatureStore::checkpoint: null converged grid");
+  const int64_t ch = config_.chunk_cells;
+  const float ratio = static_cast<float>(config_.convergence_ratio);
+  for (const int64_t slot : im.dirty_slots) {
+    Chunk& c = *chunks_[slot / ch];
+    const int64_t o = slot % ch;
+    c.dirty[o] = 0;
+    const float s1 = c.score[o];
+    const float s0 = c.ref[o];
+    c.ref[o] = s1;
+    if (std::isnan(s0)) {  // its first checkpoint (its first feature never converges a cell)
+      ++st.cells_registered;
+      continue;
+    }
+    if (c.conv[o]) continue;
+    ++st.cells_tested;
+    if (s0 < ratio * s1) {
+      c.conv[o] = 1;
+      ++st.cells_converged;
+      const int64_t cx = static_cast<int64_t>(c.gx[o]) - grids.origin_gx;
+      const int64_t cy = static_cast<int64_t>(c.gy[o]) - grids.origin_gy;
+      if (cx >= 0 && cy >= 0 && cx < g.width && cy < g.height) grids.converged[cy * g.width + cx] = 1;
+    }
+  }
+  im.dirty_slots.clear();
+  return st;
+}
+
+int64_t FeatureStore::pendingCheckpointCells() const {
+  return static_cast<int64_t>(impl_->dirty_slots.size());
 }
 
 int64_t FeatureStore::fillGrids(const FusionGrids& grids) const {
@@ -727,6 +781,8 @@ int64_t FeatureStore::addCell(const FusedCell& cell, const uint16_t* bits) {
   c.score[o] = cell.score;
   c.cls[o] = cell.cls;
   c.conv[o] = cell.converged ? 1 : 0;
+  c.ref[o] = cell.score;  // a loaded cell's reference is the score it was saved with
+  c.dirty[o] = 0;
   std::memcpy(static_cast<void*>(&c.feat[o * config_.feature_dim]), bits,
               sizeof(uint16_t) * config_.feature_dim);
   return slot;
@@ -772,8 +828,8 @@ void FeatureStore::logits(int64_t slot, float* out) const {
 }
 
 std::size_t FeatureStore::slotBytes() const {
-  const std::size_t per = sizeof(half) * config_.feature_dim + 2 * sizeof(float) +
-                          3 * sizeof(int32_t) + sizeof(int16_t) + sizeof(uint8_t);
+  const std::size_t per = sizeof(half) * config_.feature_dim + 3 * sizeof(float) +
+                          3 * sizeof(int32_t) + sizeof(int16_t) + 2 * sizeof(uint8_t);
   return chunks_.size() * static_cast<std::size_t>(config_.chunk_cells) * per;
 }
 
@@ -786,6 +842,7 @@ std::size_t FeatureStore::memoryBytes() const {
        (im.cell_index.capacity() + im.prev_slot.capacity() + im.final_slot.capacity()) * sizeof(int64_t);
   b += (im.fsum.capacity() + im.lsum.capacity() + im.wsum.capacity() + im.x_old.capacity() +
         im.x_new.capacity() + im.l_old.capacity() + im.l_new.capacity()) * sizeof(float);
+  b += im.dirty_slots.capacity() * sizeof(int64_t);
   b += im.count.capacity() * sizeof(int32_t) + im.bad.capacity();
   b += (head_weight_.capacity() + head_bias_.capacity()) * sizeof(float);
   return b;

@@ -11,5 +11,6 @@ void def_scoring_bindings(pybind11::module_& m);    // scoring_bindings.cpp (iss
 void def_fusion_bindings(pybind11::module_& m);     // fusion_bindings.cpp (issue 3)
 void def_occupancy_bindings(pybind11::module_& m);  // occupancy_bindings.cpp (issue 6)
 void def_raster_bindings(pybind11::module_& m);     // raster_bindings.cpp (issue 4, simulator)
+void def_perception_bindings(pybind11::module_& m);  // perception_bindings.cpp (episode speed)
 
 }  // namespace segue::python

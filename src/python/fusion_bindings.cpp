@@ -115,11 +115,20 @@ void def_fusion_bindings(py::module_& m) {
       "addressed in a global lattice; the caller's dense slot/score/converged grids cover a "
       "window of it at (origin_gx, origin_gy). Use it through segue.mapping.SemanticMap.")
       .def(py::init([](int feature_dim, int num_classes, py::object weight_obj, py::object bias_obj,
-                       double convergence_ratio, int chunk_cells, int logit_cache_cells) {
+                       double convergence_ratio, int chunk_cells, int logit_cache_cells,
+                       const std::string& convergence_test) {
              FusionConfig c;
              c.feature_dim = feature_dim;
              c.num_classes = num_classes;
              c.convergence_ratio = convergence_ratio;
+             if (convergence_test == "update") {
+               c.convergence_test = ConvergenceTest::kEveryUpdate;
+             } else if (convergence_test == "checkpoint") {
+               c.convergence_test = ConvergenceTest::kCheckpoint;
+             } else {
+               throw py::value_error("convergence_test must be 'update' or 'checkpoint', got '" +
+                                     convergence_test + "'");
+             }
              c.chunk_cells = chunk_cells;
              c.logit_cache_cells = logit_cache_cells;
              try {
@@ -137,9 +146,37 @@ void def_fusion_bindings(py::module_& m) {
            }),
            py::arg("feature_dim"), py::arg("num_classes"), py::arg("head_weight"),
            py::arg("head_bias"), py::arg("convergence_ratio") = 1.1, py::arg("chunk_cells") = 4096,
-           py::arg("logit_cache_cells") = 16384,
+           py::arg("logit_cache_cells") = 16384, py::arg("convergence_test") = "update",
            "Make a store for N-dim features and an M-class head (weight float32 (M, N), bias "
-           "float32 (M,)).")
+           "float32 (M,)). convergence_test: 'update' (the ratio test on every integrate call) or "
+           "'checkpoint' (at checkpoint() calls, across distinct viewpoints).")
+      .def(
+          "checkpoint",
+          [](FeatureStore& s, py::object slot_obj, py::object score_obj, py::object conv_obj,
+             const GridGeometry& geometry, int origin_gx, int origin_gy) {
+            py::array_t<int32_t, py::array::c_style> slot;
+            py::array_t<float, py::array::c_style> score;
+            py::array_t<uint8_t, py::array::c_style> conv;
+            FusionGrids grids = make_grids(slot_obj, score_obj, conv_obj, geometry, origin_gx,
+                                           origin_gy, slot, score, conv);
+            CheckpointStats st;
+            {
+              py::gil_scoped_release release;
+              st = s.checkpoint(grids);
+            }
+            py::dict d;
+            d["cells_tested"] = st.cells_tested;
+            d["cells_converged"] = st.cells_converged;
+            d["cells_registered"] = st.cells_registered;
+            return d;
+          },
+          py::arg("slot_grid"), py::arg("score_grid"), py::arg("converged_grid"),
+          py::arg("geometry"), py::arg("origin_gx"), py::arg("origin_gy"),
+          "The checkpoint convergence test over the cells updated since the last checkpoint "
+          "(no-op with convergence_test='update'); writes newly converged cells into the uint8 "
+          "converged grid; returns cells_tested, cells_converged, cells_registered.")
+      .def_property_readonly("pending_checkpoint_cells", &FeatureStore::pendingCheckpointCells,
+                             "Cells updated since the last checkpoint.")
       .def(
           "integrate",
           [](FeatureStore& s, py::object slot_obj, py::object score_obj, py::object conv_obj,

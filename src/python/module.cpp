@@ -14,4 +14,5 @@ PYBIND11_MODULE(_core, m) {
   segue::python::def_fusion_bindings(m);
   segue::python::def_occupancy_bindings(m);
   segue::python::def_raster_bindings(m);
+  segue::python::def_perception_bindings(m);
 }

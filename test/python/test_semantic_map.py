@@ -28,12 +28,13 @@ def random_frame(rng, k, n, geometry, extent=0.8):
 GEO = GridGeometry(40, 30, 0.1, -2.0, -1.5)
 
 
+@pytest.mark.parametrize("test", ["update", "checkpoint"])
 @pytest.mark.parametrize("mode", ["logits", "no_logits", "fp16", "weights"])
-def test_matches_numpy_reference(rng, mode):
+def test_matches_numpy_reference(rng, mode, test):
     head = make_head(rng)
-    smap = SemanticMap(GEO, head)
-    ref = ReferenceFusion(GEO, head)
-    for _ in range(6):
+    smap = SemanticMap(GEO, head, SemanticMapConfig(convergence_test=test))
+    ref = ReferenceFusion(GEO, head, convergence_test=test)
+    for k in range(9):
         pts, feats = random_frame(rng, 800, head.feature_dim, GEO)
         lg = head.logits(feats) if mode != "no_logits" else None
         w = rng.uniform(0.2, 2.0, len(pts)).astype(np.float32) if mode == "weights" else None
@@ -41,6 +42,11 @@ def test_matches_numpy_reference(rng, mode):
         stats = smap.integrate(pts, f_in, weights=w, logits=lg)
         ref.integrate(pts, f_in.astype(np.float32), logits=lg, weights=w)
         assert stats.points_fused == len(pts)
+        if k % 2 == 1:  # an explicit checkpoint after every second frame
+            st = smap.checkpoint()
+            assert abs(st["cells_converged"] - ref.checkpoint()) <= 2
+    if test == "checkpoint":
+        assert 0 < smap.converged_mask().sum() < smap.feature_mask().sum()
     np.testing.assert_array_equal(smap.feature_mask(), ref.feature_mask())
     np.testing.assert_allclose(smap.score_grid(), ref.score_grid(), atol=2e-5)
     np.testing.assert_array_equal(smap.class_map(), ref.class_map())
@@ -180,9 +186,9 @@ def test_align_to_rejects_misaligned_grids(rng):
         smap.align_to(GridGeometry(40, 30, 0.05, -2.0, -1.5))
 
 
-def test_convergence_ratio_test(rng):
+def test_convergence_ratio_test_on_every_update(rng):
     head = make_head(rng, n=8)
-    smap = SemanticMap(GEO, head)
+    smap = SemanticMap(GEO, head, SemanticMapConfig(convergence_test="update"))
     p = np.array([[0.05, 0.05, 0.0]])
     cx, cy = GEO.world_to_cell(0.05, 0.05)
     f = rng.standard_normal((1, 8)).astype(np.float32)
@@ -200,7 +206,7 @@ def test_large_score_drop_does_not_converge(rng):
     w = np.zeros((150, n), np.float32)
     w[0, 0] = 1.0
     head = LinearHead(w, np.zeros(150, np.float32))
-    smap = SemanticMap(GEO, head)
+    smap = SemanticMap(GEO, head, SemanticMapConfig(convergence_test="update"))
     p = np.array([[0.05, 0.05, 0.0]])
     cx, cy = GEO.world_to_cell(0.05, 0.05)
     e = np.zeros((1, n), np.float32)
@@ -213,6 +219,90 @@ def test_large_score_drop_does_not_converge(rng):
     lg = np.zeros((1, 150), np.float32)
     lg[0, 0] = 21.0
     assert s1 == pytest.approx(float(normalized_entropy(lg)[0]), abs=1e-5)
+
+
+def _cam(x, y, yaw=0.0):
+    """T_map_cam of a camera at (x, y, 0.55) whose optical axis points along yaw."""
+    from segue.transforms import make_T
+
+    c, s = np.cos(yaw), np.sin(yaw)
+    # optical frame: z forward, x right, y down
+    R = np.array([[s, 0.0, c], [-c, 0.0, s], [0.0, -1.0, 0.0]])
+    return make_T(R, np.array([x, y, 0.55]))
+
+
+def test_checkpoint_convergence_compares_distinct_viewpoints(rng):
+    """Frames from one place never converge a cell, however many; the score at the next
+    viewpoint is compared with the score at the last one; the first checkpoint only records."""
+    head = make_head(rng, n=8)
+    smap = SemanticMap(GEO, head, SemanticMapConfig(checkpoint_distance_m=1.0))
+    p = np.array([[0.05, 0.05, 0.0]])
+    cx, cy = GEO.world_to_cell(0.05, 0.05)
+    f = rng.standard_normal((1, 8)).astype(np.float32)
+    for _ in range(20):  # 20 identical frames (s0 == s1) from the same place
+        st = smap.integrate(p, f, T_map_cam=_cam(0.0, 0.0))
+        assert st.checkpoints == 0
+    assert smap.converged_mask()[cy, cx] == 0 and smap.pending_checkpoint_cells == 1
+    smap.integrate(p, f, T_map_cam=_cam(0.4, 0.3, 2.0))  # 0.5 m away, turned: no checkpoint
+    assert smap.num_checkpoints == 0
+    st = smap.integrate(p, f, T_map_cam=_cam(1.0, 0.1))  # 1 m: checkpoint (registers the cell)
+    assert st.checkpoints == 1 and st.cells_converged == 0
+    assert smap.converged_mask()[cy, cx] == 0 and smap.pending_checkpoint_cells == 1
+    # next viewpoint: the same observation again, the score did not fall: converged
+    st = smap.integrate(p, f, T_map_cam=_cam(2.0, 0.1))
+    assert st.checkpoints == 1 and st.cells_converged == 1
+    assert smap.converged_mask()[cy, cx] == 1
+    w = smap.weight_grid()[cy, cx]
+    smap.integrate(p, 3 * f, T_map_cam=_cam(2.0, 0.1))  # converged cells keep being updated
+    assert smap.weight_grid()[cy, cx] == w + 1 and smap.converged_mask()[cy, cx] == 1
+
+
+def test_checkpoint_keeps_cells_whose_score_falls_and_skips_unseen_ones():
+    n = 4
+    w = np.zeros((150, n), np.float32)
+    w[0, 0] = 1.0
+    head = LinearHead(w, np.zeros(150, np.float32))
+    smap = SemanticMap(GEO, head)
+    a, b = np.array([[0.05, 0.05, 0.0]]), np.array([[1.05, 0.55, 0.0]])
+    e = np.zeros((1, n), np.float32)
+    e[0, 0] = 2.0
+    smap.integrate(np.r_[a, b], np.r_[e, e])
+    assert smap.checkpoint()["cells_registered"] == 2
+    smap.integrate(a, 6 * e)  # a: a much better view from a new viewpoint (mean 7); b: not seen
+    st = smap.checkpoint()
+    assert st == {"cells_tested": 1, "cells_converged": 0, "cells_registered": 0}
+    assert smap.converged_mask().sum() == 0
+    smap.integrate(a, 3.5 * e)  # keeps the mean at 7: the score stops falling
+    assert smap.checkpoint()["cells_converged"] == 1
+    assert smap.converged_mask()[GEO.world_to_cell(0.05, 0.05)[::-1]] == 1
+    # b was never seen again: untested, still not converged
+    assert smap.converged_mask()[GEO.world_to_cell(1.05, 0.55)[::-1]] == 0
+
+
+def test_checkpoint_by_angle_and_after_loading(rng, tmp_path):
+    head = make_head(rng, n=8)
+    cfg = SemanticMapConfig(checkpoint_distance_m=5.0, checkpoint_angle_rad=1.0)
+    smap = SemanticMap(GEO, head, cfg)
+    p = np.array([[0.05, 0.05, 0.0]])
+    f = rng.standard_normal((1, 8)).astype(np.float32)
+    smap.integrate(p, f, T_map_cam=_cam(0.0, 0.0, 0.0))
+    assert smap.integrate(p, f, T_map_cam=_cam(0.0, 0.0, 0.9)).checkpoints == 0
+    assert smap.integrate(p, f, T_map_cam=_cam(0.0, 0.0, -1.1)).checkpoints == 1  # turned 1.1
+    assert smap.integrate(p, f, T_map_cam=_cam(0.0, 0.0, -0.5)).checkpoints == 0
+    assert smap.integrate(p, f, T_map_cam=_cam(0.0, 0.0, 0.0)).checkpoints == 1
+    assert smap.converged_mask().sum() == 1
+    # loading: a stored cell's reference is its saved score (the next checkpoint tests it)
+    other = SemanticMap(GEO, head)
+    q = np.array([[0.55, 0.55, 0.0]])
+    other.integrate(q, f)
+    other.checkpoint()
+    other.save(tmp_path / "m")
+    loaded = SemanticMap.load(tmp_path / "m", head)
+    assert loaded.config.convergence_test == "checkpoint"
+    loaded.integrate(q, f)
+    assert loaded.checkpoint()["cells_converged"] == 1
+    with pytest.raises(ValueError, match="4x4"):
+        smap.observe_viewpoint(np.eye(3))
 
 
 def test_only_touched_cells_change(rng):
@@ -293,3 +383,7 @@ def test_input_validation(rng):
         SemanticMapConfig(fusion="median")
     with pytest.raises(ConfigError):
         SemanticMapConfig(convergence_ratio=1.0)
+    with pytest.raises(ConfigError, match="convergence_test"):
+        SemanticMapConfig(convergence_test="often")
+    with pytest.raises(ConfigError, match="checkpoint_distance_m"):
+        SemanticMapConfig(checkpoint_distance_m=0.0)

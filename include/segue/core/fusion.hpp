@@ -28,11 +28,24 @@
 
 namespace segue {
 
+//! When the ratio test s_prev / s_new < convergence_ratio runs.
+enum class ConvergenceTest {
+  //! On every integrate() call that updates a cell: s_prev is its score before the call. With
+  //! frames at camera rate this compares two views from nearly the same place, so nearly every
+  //! cell converges on its second frame (kept for comparison).
+  kEveryUpdate,
+  //! At checkpoint() calls (the caller makes one whenever the viewpoint has changed enough): a
+  //! cell updated since the last checkpoint is tested with s_prev = its score at the checkpoint
+  //! before (its first checkpoint only records it), so the test compares distinct viewpoints.
+  kCheckpoint,
+};
+
 //! Parameters of a FeatureStore.
 struct FusionConfig {
   int feature_dim = 0;             //!< N, dimensions of a feature
   int num_classes = 0;             //!< M, classes of the head g
   double convergence_ratio = 1.1;  //!< a cell converges when s_prev / s_new < this (> 1)
+  ConvergenceTest convergence_test = ConvergenceTest::kEveryUpdate;  //!< when the test runs
   int chunk_cells = 4096;          //!< slots per storage chunk (allocation granularity)
   int logit_cache_cells = 16384;   //!< cells whose fused fp32 logits are cached (>= 1); the
                                    //!< cache grows if one call touches more cells than this
@@ -55,6 +68,13 @@ struct FusionStats {
   int64_t cells_new = 0;                  //!< of which observed for the first time
   int64_t cells_converged = 0;            //!< cells that converged in this call
   int64_t logit_cache_misses = 0;         //!< updated cells whose logits were recomputed
+};
+
+//! What one checkpoint() call did.
+struct CheckpointStats {
+  int64_t cells_tested = 0;      //!< cells updated since the last checkpoint that had a reference
+  int64_t cells_converged = 0;   //!< of which converged now
+  int64_t cells_registered = 0;  //!< cells at their first checkpoint (reference recorded only)
 };
 
 //! Dense arrays on the caller's current grid, owned by the caller, updated in place: the slot of
@@ -95,6 +115,14 @@ class FeatureStore {
   FusionStats integrate(const FusionGrids& grids, const double* points, int64_t point_stride,
                         int64_t num_points, const void* features, bool features_f16,
                         const float* logits, const float* weights);
+
+  //! The convergence test of ConvergenceTest::kCheckpoint over the cells updated since the last
+  //! checkpoint (a no-op for kEveryUpdate); converged flags of cells inside the window are
+  //! written into `grids.converged`.
+  CheckpointStats checkpoint(const FusionGrids& grids);
+
+  //! Cells updated since the last checkpoint (kCheckpoint).
+  int64_t pendingCheckpointCells() const;
 
   //! Writes slot, score and converged of every stored cell inside the window into `grids` (which
   //! the caller has reset to -1 / 1 / 0). Returns the number of stored cells inside.

@@ -1,0 +1,65 @@
+// Bindings of segue/core/perception_kernels.hpp (patch sampling, the simulated view quality).
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <string>
+#include <vector>
+
+#include "bindings.hpp"
+#include "numpy_checks.hpp"
+#include "segue/core/perception_kernels.hpp"
+
+namespace segue::python {
+
+namespace py = pybind11;
+
+void def_perception_bindings(py::module_& m) {
+  m.def(
+      "bilinear_gather",
+      [](py::object table_obj, py::object index_obj, py::object weights_obj) {
+        auto table = require_array<float>(table_obj, "table", 2);
+        auto index = require_array<int64_t>(index_obj, "index", 2, {-1, 4});
+        const py::ssize_t k = index.shape(0);
+        auto weights = require_array<float>(weights_obj, "weights", 2, {k, 4});
+        const py::ssize_t rows = table.shape(0), dim = table.shape(1);
+        py::array_t<float> out(std::vector<py::ssize_t>{k, dim});
+        const float* t = table.data();
+        const int64_t* ix = index.data();
+        const float* w = weights.data();
+        float* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          bilinearGather(t, rows, dim, ix, w, k, o);
+        }
+        return out;
+      },
+      py::arg("table"), py::arg("index"), py::arg("weights"),
+      "Bilinear sampling: out[k] = sum_c weights[k, c] * table[index[k, c]]. table float32 "
+      "(rows, dim), index int64 (K, 4), weights float32 (K, 4); returns float32 (K, dim). An "
+      "index outside the table raises IndexError.");
+  m.def(
+      "simulated_view_quality",
+      [](py::object depth_obj, py::object rays_obj, float distance_half_m, float angle_exponent) {
+        auto depth = require_array<float>(depth_obj, "depth", 2);
+        const py::ssize_t h = depth.shape(0), w = depth.shape(1);
+        auto rays = require_array<float>(rays_obj, "rays", 3, {h, w, 3});
+        if (!(distance_half_m > 0.0f)) throw py::value_error("distance_half_m must be > 0");
+        if (!(angle_exponent >= 0.0f)) throw py::value_error("angle_exponent must be >= 0");
+        py::array_t<float> out(std::vector<py::ssize_t>{h, w});
+        const float* d = depth.data();
+        const float* r = rays.data();
+        float* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          simulatedViewQuality(d, r, static_cast<int>(h), static_cast<int>(w), distance_half_m,
+                               angle_exponent, o);
+        }
+        return out;
+      },
+      py::arg("depth"), py::arg("rays"), py::arg("distance_half_m"), py::arg("angle_exponent"),
+      "The simulated extractor's distance x incidence view quality per pixel: depth float32 "
+      "(H, W) [m] (NaN = none), rays float32 (H, W, 3) unit-z pixel rays; returns float32 (H, W), "
+      "0 without depth (see segue.perception.simulated.SimulatedExtractor.view_quality).");
+}
+
+}  // namespace segue::python
