@@ -281,6 +281,9 @@ class OccupancyMapperConfig:
     obstacle_max_z_m: float = _OCC_DEFAULTS.obstacle_max_z_m  #: band top; above ignored [m]
     #: 2D path: rays to points above the band clear cells up to where they leave it
     clear_rays_above_band: bool = _OCC_DEFAULTS.clear_rays_above_band
+    #: 2D path: rays clear cells only where they are at most this high [m] (inf: everywhere);
+    #: with the sensor's height, beams rising above low furniture leave its top unknown
+    clear_max_z_m: float = _OCC_DEFAULTS.clear_max_z_m
     prob_hit: float = _OCC_DEFAULTS.prob_hit  #: occupancy probability of a hit
     prob_miss: float = _OCC_DEFAULTS.prob_miss  #: occupancy probability of a miss
     clamp_min_prob: float = _OCC_DEFAULTS.clamp_min_prob  #: log-odds clamp, lower

@@ -19,6 +19,7 @@ length), the explorer's status stream, why the episode ended, and wall-clock tim
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -45,7 +46,11 @@ def _sim_config():
 def _occupancy_config():
     from segue.core import OccupancyMapperConfig
 
-    return OccupancyMapperConfig(max_range_m=10.0)
+    # Beams clear cells only up to 5 cm above the VLP-16 (mounted at 0.40 m): a beam rising above
+    # a bed or a sofa says nothing about the column below it, and without the limit the tops of
+    # low furniture became "known free" cells that no LiDAR point (and, with the LiDAR
+    # projection, no feature) can ever reach (8 % of the known cells of the embedded world).
+    return OccupancyMapperConfig(max_range_m=10.0, clear_max_z_m=0.45)
 
 
 def _navigation_config():
@@ -77,7 +82,8 @@ class EpisodeConfig:
     metrics_period_s: float = 2.0  #: spacing of the metric curves [s of sim time]
     projection: str = "depth"  #: "depth" (RGB-D image) or "lidar" (LiDAR points, the paper's)
     #: integrate a camera frame at most this often [s of sim time] (0 = every frame, 5 Hz);
-    #: stands in for a feature extractor slower than the camera (DINOv2 on the robot)
+    #: stands in for a feature extractor slower than the camera (DINOv2 on the robot). The
+    #: simulated camera then renders at this rate (frames that would be skipped are not made)
     semantic_period_s: float = 0.0
     extractor: str = "simulated"  #: perception.EXTRACTORS name
     #: extractor Config fields; the simulated extractor's ``seed`` defaults to the episode seed
@@ -193,7 +199,12 @@ def _run_episode(world, method: str, cfg: EpisodeConfig, seed: int) -> EpisodeRe
         timings[key] += t1 - t0
         return t1
 
-    sim = Simulator(_load_world(world), cfg.sim, seed=seed)
+    sim_cfg = cfg.sim
+    if cfg.semantic_period_s > 0 and sim_cfg.camera.rate_hz * cfg.semantic_period_s > 1.0:
+        # frames the semantic mapper would skip are not rendered at all
+        sim_cfg = dataclasses.replace(sim_cfg, camera=dataclasses.replace(
+            sim_cfg.camera, rate_hz=1.0 / cfg.semantic_period_s))
+    sim = Simulator(_load_world(world), sim_cfg, seed=seed)
     mapper = OccupancyMapper(cfg.occupancy)
     params = dict(cfg.extractor_params)
     if cfg.extractor == "simulated":

@@ -5,11 +5,15 @@ reachable poses uniformly (US) or by iterative importance sampling (IS), score t
 chosen score source through the C++ pose scorer, and answer the best pose; if no scored pose
 reaches ``tau`` times the maximum possible score (1), answer :class:`Done`.
 
-Unobservable cells: a cell that lacks a feature although it lay in the view of
-``unobservable_after_visits`` reached goals (judged at the next planning step, on the map of that
-time) is treated as converged from then on. Without this guard a pocket that the 2D view model
-calls visible but the camera never maps (under furniture, behind low obstacles) would draw the
-robot back forever and keep the exploration from terminating. 0 turns the guard off.
+Unobservable cells: a cell that is still scored (lacks a feature, or holds one that has not
+converged) and whose score no visit changed, although it lay in the view of
+``unobservable_after_visits`` reached goals, is treated as converged from then on. A visit is
+judged when the goal is reached (at the next planning step, on the map of that time) against the
+score the cell had when the goal was chosen: a cell that the drive there and the view at the goal
+did not update was not observed. Without this guard a pocket that the 2D view model calls visible
+but the camera never maps (under furniture, behind low obstacles, floor nearer than the LiDAR's
+lowest ring with the LiDAR projection) would draw the robot back forever and keep the
+exploration from terminating. 0 turns the guard off.
 
 While driving, a goal that the updated map has made unreachable (no reachable cell within
 ``replan_unreachable_goal_m``) is replaced at once by a new planning step's answer, instead of
@@ -88,7 +92,8 @@ class SegueConfig:
     tau: float = 0.05  #: stop when no pose reaches tau * max possible score
     min_visible_cells: int = 50  #: poses seeing fewer non-converged cells score 0
     drop_goal_below_tau: bool = False  #: re-score the goal while driving; drop it below tau
-    unobservable_after_visits: int = 2  #: featureless cells seen from this many goals are done
+    #: scored cells that this many reached goals had in view without updating them are done
+    unobservable_after_visits: int = 2
     scorer_threads: int = 1  #: OpenMP threads of the C++ pose scorer (0 = all cores)
     #: while driving, replan when no reachable cell is left within this distance of the goal
     #: (the map grew an obstacle around it); negative: never
@@ -128,7 +133,9 @@ class SegueStrategy(StrategyBase):
                               self.config.scorer_threads)
         self.source = SCORE_SOURCES.create(self.config.score)
         self.visits = VisitCounts()
-        self._pending_visits: list[Pose2D] = []
+        #: (goal pose, geometry and score grid when the goal was chosen) of reached goals
+        self._pending_visits: list[tuple[Pose2D, GridGeometry, np.ndarray]] = []
+        self._goal_snapshot: tuple[Pose2D, GridGeometry, np.ndarray] | None = None
 
     @property
     def threshold(self) -> float:
@@ -136,31 +143,38 @@ class SegueStrategy(StrategyBase):
         return self.config.tau * MAX_POSE_SCORE
 
     def notify_result(self, goal: Goal, reached: bool) -> None:
-        if reached and self.config.unobservable_after_visits > 0:
-            self._pending_visits.append(goal.pose)
+        snap = self._goal_snapshot
+        if reached and self.config.unobservable_after_visits > 0 and snap is not None \
+                and snap[0] == goal.pose:
+            self._pending_visits.append(snap)
+        self._goal_snapshot = None
 
-    def _absorb_visits(self, obs: ExplorationInput) -> None:
+    def _absorb_visits(self, obs: ExplorationInput, maps) -> None:
+        """Count, for each reached goal, the still-scored cells in its view that it left as
+        they were when it was chosen."""
         if not self._pending_visits:
             return
-        if obs.feature_mask is not None:
-            lacking = ~np.asarray(obs.feature_mask, dtype=bool)
-        elif obs.score_grid is not None:
-            lacking = np.asarray(obs.score_grid) >= 1.0 - 1e-6
-        else:
-            self._pending_visits.clear()
-            return
-        if obs.converged is not None:
-            lacking &= np.asarray(obs.converged) == 0
-        for p in self._pending_visits:
-            seen = self.scorer.view_mask(obs.occupancy, (p.x, p.y, p.yaw))
-            self.visits.add(obs.occupancy.geometry, seen & lacking)
+        geo = obs.occupancy.geometry
+        scored = (np.asarray(maps.converged) == 0) & (np.asarray(maps.score_grid) > 0)
+        for pose, geo0, score0 in self._pending_visits:
+            unchanged = np.zeros(geo.shape, dtype=bool)
+            if geo0.is_aligned_with(geo):
+                dx, dy = geo.offset_of(geo0)  # geo0's cell (0, 0) in geo's cells
+                h, w = score0.shape
+                x0, y0 = max(dx, 0), max(dy, 0)
+                x1, y1 = min(dx + w, geo.width), min(dy + h, geo.height)
+                if x0 < x1 and y0 < y1:
+                    old = score0[y0 - dy:y1 - dy, x0 - dx:x1 - dx]
+                    unchanged[y0:y1, x0:x1] = maps.score_grid[y0:y1, x0:x1] == old
+            seen = self.scorer.view_mask(obs.occupancy, (pose.x, pose.y, pose.yaw))
+            self.visits.add(geo, seen & unchanged & scored)
         self._pending_visits.clear()
 
     def _evaluator(self, obs: ExplorationInput) -> PoseEvaluator:
         maps = self.source(obs)
         n = self.config.unobservable_after_visits
         if n > 0:
-            self._absorb_visits(obs)
+            self._absorb_visits(obs, maps)
             done = self.visits.at_least(obs.occupancy.geometry, n)
             if done.any():
                 maps.converged = np.ascontiguousarray(maps.converged | done.astype(np.uint8))
@@ -212,6 +226,10 @@ class SegueStrategy(StrategyBase):
             return Done(f"no sampled pose reaches tau * max score ({max_score:.4f} < "
                         f"{self.threshold:.4f})", info)
         pose = Pose2D(float(best_pose[0]), float(best_pose[1]), float(best_pose[2]))
+        if cfg.unobservable_after_visits > 0:
+            # the scores when the goal was chosen (a copy: the semantic map updates in place)
+            self._goal_snapshot = (pose, obs.occupancy.geometry,
+                                   np.array(evaluate.maps.score_grid))
         return Goal(pose, best_score, info)
 
     def goal_score(self, obs: ExplorationInput, goal: Goal) -> float:

@@ -29,6 +29,10 @@ struct Ray2D {
   double end_x_m;
   double end_y_m;
   RayKind kind;
+  //! Part of the way that clears (OccupancyMapperConfig::clear_max_z_m), as fractions of the
+  //! segment from the sensor origin to the end: [clear_from, clear_to]; [0, 1] = all of it.
+  double clear_from = 0.0;
+  double clear_to = 1.0;
 };
 
 //! One scan after the front end (filtered, transformed into the map frame).

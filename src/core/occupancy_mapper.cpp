@@ -48,6 +48,7 @@ const OccupancyMapperConfig& OccupancyMapperConfig::checkValid() const {
               "body_min_sensor_m must be < body_max_sensor_m on every axis (both finite)");
     }
   }
+  require(!std::isnan(clear_max_z_m), "clear_max_z_m must not be NaN (infinity: no limit)");
   require(finite(grow_margin_m) && grow_margin_m >= 0.0, "grow_margin_m must be finite and >= 0");
   require(finite(max_grid_size_m) && max_grid_size_m >= 2.0 * max_range_m,
           "max_grid_size_m must be finite and >= 2 * max_range_m");
@@ -152,8 +153,14 @@ class Grid2DBackend final : public Backend {
     const double sy = g.toCellY(scan.origin_map_m.y());
     for (const Ray2D& r : scan.rays) {
       if (r.kind == RayKind::kIgnored) continue;
-      walkLine2D(sx, sy, g.toCellX(r.end_x_m), g.toCellY(r.end_y_m), r.kind == RayKind::kClearToEnd,
-                 miss);
+      const double ex = g.toCellX(r.end_x_m), ey = g.toCellY(r.end_y_m);
+      if (r.clear_from <= 0.0 && r.clear_to >= 1.0) {
+        walkLine2D(sx, sy, ex, ey, r.kind == RayKind::kClearToEnd, miss);
+      } else if (r.clear_to > r.clear_from) {  // only the part of the way low enough clears
+        walkLine2D(sx + r.clear_from * (ex - sx), sy + r.clear_from * (ey - sy),
+                   sx + r.clear_to * (ex - sx), sy + r.clear_to * (ey - sy),
+                   r.kind == RayKind::kClearToEnd && r.clear_to >= 1.0, miss);
+      }
     }
 
     for (std::size_t idx : hit_cells_) {
@@ -305,7 +312,21 @@ class OccupancyMapper::Impl {
         ++stats.obstacle_points;
         kind = RayKind::kHit;
       }
-      scan_.rays.push_back(Ray2D{end.x(), end.y(), kind});
+      Ray2D ray{end.x(), end.y(), kind};
+      if (kind != RayKind::kIgnored && std::isfinite(c.clear_max_z_m)) {
+        // the way is the segment o -> end; z is linear along it
+        const double zc = c.clear_max_z_m, z0 = o.z(), z1 = end.z();
+        if (z0 <= zc && z1 <= zc) {
+          // all of it is low enough
+        } else if (z0 > zc && z1 > zc) {
+          ray.clear_from = ray.clear_to = 1.0;  // none of it
+        } else if (z1 > z0) {
+          ray.clear_to = (zc - z0) / (z1 - z0);  // ascending: clears until it rises past zc
+        } else {
+          ray.clear_from = (z0 - zc) / (z0 - z1);  // descending from above zc
+        }
+      }
+      scan_.rays.push_back(ray);
     }
   }
 

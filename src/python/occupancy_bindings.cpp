@@ -57,6 +57,9 @@ void def_occupancy_bindings(py::module_& m) {
                      "Top of the obstacle band, map z [m]; above is ignored (2D path).")
       .def_readwrite("clear_rays_above_band", &Config::clear_rays_above_band,
                      "2D path: rays to points above the band clear up to where they leave it.")
+      .def_readwrite("clear_max_z_m", &Config::clear_max_z_m,
+                     "2D path: rays clear cells only where they are at most this high, map z [m] "
+                     "(inf: the whole way).")
       .def_readwrite("prob_hit", &Config::prob_hit, "Occupancy probability of a hit.")
       .def_readwrite("prob_miss", &Config::prob_miss, "Occupancy probability of a miss.")
       .def_readwrite("clamp_min_prob", &Config::clamp_min_prob, "Lower clamping bound.")

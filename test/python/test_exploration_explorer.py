@@ -315,3 +315,44 @@ def test_visit_counts_follow_a_growing_grid():
     assert np.argwhere(v.at_least(g, 2)).tolist() == [[1, 2]]  # and back
     v.add(GridGeometry(4, 3, 0.3), np.ones((3, 4), bool))  # not aligned: starts over
     assert v.counts.max() == 1
+
+
+def test_featured_cells_that_visits_do_not_update_are_written_off():
+    """SeGuE: cells holding a feature that has not converged (score 0.6) but that reached goals
+    leave unchanged (a camera that never maps them from there) stop counting after two visits;
+    cells whose score the visit changed keep counting."""
+    truth = room_grid(5.0, 4.0, 0.1)
+    g = truth.geometry
+    score = np.full(g.shape, 0.6, np.float32)
+    conv = np.zeros(g.shape, np.uint8)
+    feat = np.ones(g.shape, bool)
+    params = {"view": {"hfov_rad": 1.6, "max_range_m": 1.5},
+              "reachability": {"robot_radius_m": 0.15}, "uniform": {"num_samples": 60},
+              "min_visible_cells": 20, "unobservable_after_visits": 2}
+
+    def run(update_seen):
+        s = make_strategy("segue-us", params, seed=1, scorer_factory=ref_scorer_factory)
+        pose = (1.0, 1.0, 0.0)
+        sc = np.zeros_like(score)
+        sc[5:20, 5:20] = 0.6  # a patch of 1.5 m x 1.5 m that the goals all look at
+        views = []
+        for _ in range(3):
+            goal = s.next_goal(ExplorationInput(truth, sc.copy(), conv, feat, pose, 0.0))
+            assert isinstance(goal, Goal)
+            pose = (goal.pose.x, goal.pose.y, goal.pose.yaw)
+            seen = ref_view_mask(truth, pose, ViewSettings(hfov_rad=1.6, max_range_m=1.5))
+            views.append(seen)
+            if update_seen:
+                sc[seen] *= 0.95  # the visit observed them: their score fell
+            s.notify_result(goal, True)
+        s.next_goal(ExplorationInput(truth, sc.copy(), conv, feat, pose, 0.0))  # absorbs
+        return s, views
+
+    s, views = run(update_seen=False)
+    done = s.visits.at_least(g, 2)
+    twice = np.sum(views, axis=0) >= 2
+    patch = np.zeros(g.shape, bool)
+    patch[5:20, 5:20] = True
+    assert done.any() and np.array_equal(done, twice & patch)
+    s, _ = run(update_seen=True)
+    assert not s.visits.at_least(g, 1).any()

@@ -205,3 +205,23 @@ def test_ros_yaml_mapping_values_are_the_core_defaults():
     assert core_keys <= set(values), sorted(core_keys - set(values))
     for key in core_keys:
         assert values[key] == getattr(cfg, key), key
+
+
+def test_clear_max_z_leaves_cells_under_rising_beams_unknown():
+    """A beam rising from 0.4 m to a wall point at 1.0 m height clears only its first part with
+    clear_max_z_m = 0.45 (it crosses 0.45 m at 1/12 of the way); a beam to the floor clears all."""
+    pts = np.array([[6.02, 0.02, 0.6], [0.02, 3.02, -0.4]], dtype=np.float32)  # sensor frame
+    T = sensor_pose(0.0, 0.0, 0.0, z=0.4)
+    full = core.OccupancyMapper(core.OccupancyMapperConfig())
+    low = core.OccupancyMapper(core.OccupancyMapperConfig(clear_max_z_m=0.45))
+    for m in (full, low):
+        m.insert_scan(pts, T)
+    a, b = full.grid(), low.grid()
+    for g in (a, b):
+        assert value_at(g, 6.02, 0.02) == 100  # the hit counts either way
+        assert value_at(g, 0.02, 1.5) == 0 and value_at(g, 0.02, 3.02) == 0  # floor beam
+        assert value_at(g, 0.3, 0.02) == 0  # the low start of the rising beam
+    assert value_at(a, 3.0, 0.02) == 0 and value_at(a, 5.9, 0.02) == 0
+    assert value_at(b, 0.6, 0.02) == -1 and value_at(b, 3.0, 0.02) == -1  # passed above: unknown
+    with pytest.raises(ConfigError, match="clear_max_z_m"):
+        core.OccupancyMapperConfig(clear_max_z_m=float("nan"))

@@ -17,6 +17,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -46,6 +47,12 @@ struct OccupancyMapperConfig {
   //! 2D backend: a ray to a point above the band clears cells up to where it leaves the band
   //! (true), or is ignored (false). The octomap backend always ray-casts such rays in 3D.
   bool clear_rays_above_band = false;
+  //! 2D backend: a ray clears cells only where it is at most this high (map z) [m]; its endpoint
+  //! still counts (hit or floor). An ascending beam that passes above a low obstacle (a bed or a
+  //! sofa lower than the beam) shows nothing about the column below it, so with the sensor's
+  //! height here such cells stay unknown instead of becoming free. Infinity: every ray clears
+  //! its whole 2D path (the octomap backend always ray-casts in 3D).
+  double clear_max_z_m = std::numeric_limits<double>::infinity();
   //! Probability of occupancy after a hit / after a miss (OctoMap's sensor model) [0..1].
   double prob_hit = 0.7;
   double prob_miss = 0.4;

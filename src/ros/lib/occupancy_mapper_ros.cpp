@@ -157,6 +157,7 @@ std::pair<OccupancyMapperRosParams, OccupancyMapperConfig> OccupancyMapperRos::l
   r.get("obstacle_min_z_m", c.obstacle_min_z_m);
   r.get("obstacle_max_z_m", c.obstacle_max_z_m);
   r.get("clear_rays_above_band", c.clear_rays_above_band);
+  r.get("clear_max_z_m", c.clear_max_z_m);
   r.get("prob_hit", c.prob_hit);
   r.get("prob_miss", c.prob_miss);
   r.get("clamp_min_prob", c.clamp_min_prob);
