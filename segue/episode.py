@@ -237,6 +237,9 @@ def _run_episode(world, method: str, cfg: EpisodeConfig, seed: int) -> EpisodeRe
             cov, ent = float(coverage(smap, grid)), float(average_entropy(smap, grid))
         else:
             cov, ent = 0.0, float(np.log(150.0))
+        if curves["time_s"] and curves["time_s"][-1] >= sim.time_s - 1e-9:
+            for v in curves.values():  # the final record at a sample's time replaces it
+                v.pop()
         curves["time_s"].append(sim.time_s)
         curves["path_length_m"].append(path_m)
         curves["coverage"].append(cov)
@@ -345,29 +348,133 @@ def _empty_geometry():
     return GridGeometry(0, 0)
 
 
-def main(argv=None) -> int:
-    """``python3 -m segue.episode [--world embedded] [--method segue-us ...] [--seed 0]``:
-    run episodes and print one summary line per method."""
-    import argparse
+METHODS = ("segue-us", "segue-is", "noscore-us", "noscore-is", "frontier", "rrg-nbv")
 
-    ap = argparse.ArgumentParser(description="Run exploration episodes in one process.")
-    ap.add_argument("--world", default="embedded", help='"embedded" or a .world path')
-    ap.add_argument("--method", nargs="+", default=["segue-us"])
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--max-sim-time", type=float, default=900.0)
-    ap.add_argument("--projection", default="depth", choices=PROJECTIONS)
+
+def resolve_world(name: str) -> str:
+    """``"embedded"``, a shared world's name (``small_house``, ``bookstore``: found under
+    :func:`segue.paths.shared_worlds_dir`) or a ``.world`` path."""
+    if name == "embedded" or name.endswith(".world") or "/" in name:
+        return name
+    from segue.paths import shared_worlds_dir
+
+    path = shared_worlds_dir() / name / f"{name}.world"
+    if not path.is_file():
+        raise FileNotFoundError(f"world {name!r}: {path} not found (set SEGUE_SHARED_DIR)")
+    return str(path)
+
+
+def episode_summary(world: str, r: EpisodeResult, wall_s: float) -> dict[str, Any]:
+    """The numbers of one episode for tables (JSON-friendly)."""
+    pt = r.planning_times_s * 1e3 if len(r.planning_times_s) else np.zeros(1)
+    return {
+        "world": Path(world).stem if world != "embedded" else "embedded",
+        "method": r.method, "seed": r.seed, "termination": r.termination,
+        "terminated_by_explorer": r.terminated_by_explorer, "explorer_state": r.explorer_state,
+        "sim_time_s": r.sim_time_s, "path_length_m": r.path_length_m,
+        "coverage": r.final_coverage, "average_entropy": r.final_average_entropy,
+        "goals": [r.goals_sent, r.goals_reached, r.goals_failed],
+        "planning_ms_median": float(np.median(pt)), "planning_ms_max": float(pt.max()),
+        "wall_s": wall_s, "timings_s": {k: round(v, 2) for k, v in r.timings_s.items()},
+    }
+
+
+def _episode_job(args) -> dict[str, Any]:
+    world, method, seed, cfg = args
+    t0 = time.perf_counter()
+    r = run_episode(resolve_world(world), method, cfg, seed=seed)
+    return episode_summary(world, r, time.perf_counter() - t0)
+
+
+def ended_how(d: Mapping[str, Any]) -> str:
+    """A short termination class for tables: done (the strategy's own stop), failed (the
+    explorer gave up), budget (a budget ran out)."""
+    if not d["terminated_by_explorer"]:
+        return "budget"
+    return "failed" if d["explorer_state"] == "failed" else "done"
+
+
+def summary_table(rows: list[Mapping[str, Any]]) -> str:
+    """Markdown table, one row per (world, method): mean +- std over the seeds."""
+    def ms(values, fmt):
+        a = np.asarray(values, dtype=np.float64)
+        return f"{a.mean():{fmt}} +- {a.std():{fmt}}" if len(a) > 1 else f"{a.mean():{fmt}}"
+
+    out = ["| world | method | seeds | coverage | average entropy [nats] | path [m] | sim time [s] "
+           "| wall [s] | ended |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    keys = []
+    for d in rows:
+        k = (d["world"], d["method"])
+        if k not in keys:
+            keys.append(k)
+    for world, method in keys:
+        g = [d for d in rows if d["world"] == world and d["method"] == method]
+        ended: dict[str, int] = {}
+        for d in g:
+            ended[ended_how(d)] = ended.get(ended_how(d), 0) + 1
+        out.append(
+            f"| {world} | {method} | {len(g)} | {ms([d['coverage'] for d in g], '.3f')} | "
+            f"{ms([d['average_entropy'] for d in g], '.2f')} | "
+            f"{ms([d['path_length_m'] for d in g], '.0f')} | "
+            f"{ms([d['sim_time_s'] for d in g], '.0f')} | {ms([d['wall_s'] for d in g], '.0f')} | "
+            + ", ".join(f"{v} {k}" for k, v in sorted(ended.items())) + " |")
+    return "\n".join(out)
+
+
+def main(argv=None) -> int:
+    """``python3 -m segue.episode [--world embedded small_house ...] [--method ...]
+    [--seeds 0 1 2] [--jobs 2] [--out FILE.jsonl]``: run episodes (``--jobs`` at a time, each in
+    its own process), print one line per episode, then a table of mean +- std per world and
+    method."""
+    import argparse
+    import json
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    ap = argparse.ArgumentParser(description="Run exploration episodes in one process each.")
+    ap.add_argument("--world", nargs="+", default=["embedded"],
+                    help='"embedded", small_house, bookstore (the shared worlds) or .world paths')
+    ap.add_argument("--method", nargs="+", default=["segue-us"],
+                    help=f"strategies ({', '.join(METHODS)}) or 'all'")
+    ap.add_argument("--seed", type=int, nargs="+", default=[0], dest="seeds",
+                    help="seeds (one episode per world, method and seed)")
+    ap.add_argument("--max-sim-time", type=float, default=EpisodeConfig.max_sim_time_s)
+    ap.add_argument("--projection", default=EpisodeConfig.projection, choices=PROJECTIONS)
+    ap.add_argument("--jobs", type=int, default=1, help="episodes run at the same time")
+    ap.add_argument("--out", help="append each episode's summary (JSON lines) to this file")
     args = ap.parse_args(argv)
-    world = _load_world(args.world)
+    methods = list(METHODS) if args.method == ["all"] else args.method
+    for w in args.world:
+        resolve_world(w)  # fail early on a missing world
     cfg = EpisodeConfig(max_sim_time_s=args.max_sim_time, projection=args.projection)
-    print("method | ended because | sim time s | path m | coverage | average entropy nats | "
-          "goals sent/reached/failed | planning ms median/max | wall s")
-    for method in args.method:
-        r = run_episode(world, method, cfg, seed=args.seed)
-        pt = r.planning_times_s * 1e3 if len(r.planning_times_s) else np.zeros(1)
-        print(f"{method} | {r.termination} | {r.sim_time_s:.0f} | {r.path_length_m:.1f} | "
-              f"{r.final_coverage:.3f} | {r.final_average_entropy:.2f} | "
-              f"{r.goals_sent}/{r.goals_reached}/{r.goals_failed} | "
-              f"{np.median(pt):.1f}/{pt.max():.1f} | {r.timings_s['total']:.0f}", flush=True)
+    jobs = [(w, m, s, cfg) for w in args.world for m in methods for s in args.seeds]
+    print("world | method | seed | ended because | sim time s | path m | coverage | "
+          "average entropy nats | goals sent/reached/failed | planning ms median/max | wall s",
+          flush=True)
+    rows = []
+
+    def report(d):
+        rows.append(d)
+        print(f"{d['world']} | {d['method']} | {d['seed']} | {d['termination']} | "
+              f"{d['sim_time_s']:.0f} | {d['path_length_m']:.1f} | {d['coverage']:.3f} | "
+              f"{d['average_entropy']:.2f} | {'/'.join(str(v) for v in d['goals'])} | "
+              f"{d['planning_ms_median']:.1f}/{d['planning_ms_max']:.1f} | {d['wall_s']:.0f}",
+              flush=True)
+        if args.out:
+            with open(args.out, "a") as fh:
+                fh.write(json.dumps(d) + "\n")
+
+    if args.jobs <= 1:
+        for j in jobs:
+            report(_episode_job(j))
+    else:
+        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+            futures = {pool.submit(_episode_job, j): k for k, j in enumerate(jobs)}
+            for f in as_completed(futures):
+                report(f.result())
+        order = {(Path(w).stem, m, s): k for k, (w, m, s, _) in enumerate(jobs)}
+        rows.sort(key=lambda d: order.get((d["world"], d["method"], d["seed"]), 0))
+    print()
+    print(summary_table(rows))
     return 0
 
 

@@ -107,8 +107,10 @@ class RrgNbvStrategy(StrategyBase):
         self.config = config or RrgNbvConfig()
         self.name = name
         self.rng = np.random.default_rng(seed)
+        # RNE's gain: unknown cells seen through unknown space (optimistic), 360 degrees
         view = ViewSettings(hfov_rad=2.0 * np.pi, min_range_m=self.config.sensor_min_range_m,
-                            max_range_m=self.config.sensor_max_range_m)
+                            max_range_m=self.config.sensor_max_range_m,
+                            unknown_is_transparent=True)
         self.scorer = (scorer_factory or core_scorer_factory)(view, 1, self.config.scorer_threads)
         self.nodes = np.zeros((0, 2))  #: (N, 2) node positions [m]
         self.alive = np.zeros(0, dtype=bool)

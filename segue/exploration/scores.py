@@ -38,7 +38,15 @@ class ViewSettings:
     hfov_rad: float = float(np.deg2rad(110.0))  #: horizontal field of view (ZED 2i: ~110 deg)
     min_range_m: float = 0.0  #: cells nearer than this are not seen [m]
     max_range_m: float = 5.0  #: cells farther than this are not seen [m]
-    unknown_is_transparent: bool = True  #: rays pass through unknown cells
+    #: rays pass through unknown cells (True), or stop at the first one and see it (False, the
+    #: default for SeGuE / No Score: with the mean pose score, rays through wall gaps into
+    #: never-observable unknown space made pockets that scored 1.0 forever; docs/exploration.md)
+    unknown_is_transparent: bool = False
+    #: unknown cells next to an occupied cell (8-neighbours) block rays, as walls: without it a
+    #: ray slips through every unknown (or wrongly cleared) cell of a wall seen at a grazing
+    #: angle and counts the 100 unknown cells behind it, so single rays through pinholes make
+    #: "pure" pockets of min_visible_cells unseen cells that no camera can ever observe
+    seal_wall_gaps: bool = True
 
     def __post_init__(self) -> None:
         check(0.0 < self.hfov_rad <= 2.0 * np.pi + 1e-9, "hfov_rad must be in (0, 2 pi]")
@@ -107,8 +115,27 @@ class PoseScorerLike(Protocol):
 ScorerFactory = Callable[[ViewSettings, int, int], PoseScorerLike]
 
 
+def seal_wall_gaps(occupancy: OccupancyGrid) -> OccupancyGrid:
+    """A copy of ``occupancy`` in which every unknown cell with an occupied 8-neighbour is
+    occupied (100): for ray casting only. Doorways and frontiers stay open (they lose one cell
+    at each jamb); one-cell gaps in walls, and the unknown side of a wall, close."""
+    import cv2
+
+    occ = occupancy.occupied_mask()
+    if not occ.any():
+        return occupancy
+    near = cv2.dilate(occ.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    seal = near & ~occupancy.known_mask()
+    if not seal.any():
+        return occupancy
+    data = occupancy.data.copy()
+    data[seal] = 100
+    return OccupancyGrid(data, occupancy.geometry)
+
+
 class CoreScorer:
-    """``segue.core.PoseScorer`` and ``segue.core.view_mask`` for one view model."""
+    """``segue.core.PoseScorer`` and ``segue.core.view_mask`` for one view model (with
+    ``seal_wall_gaps``, on the sealed copy of each occupancy grid, made once per grid)."""
 
     def __init__(self, view: ViewSettings, min_visible_cells: int, num_threads: int = 1) -> None:
         from segue.core import PoseScorer, PoseScorerConfig, ViewMaskConfig, view_mask
@@ -124,15 +151,25 @@ class CoreScorer:
                              num_threads=int(num_threads))
         )
         self._view_mask = view_mask
+        self._seal = bool(view.seal_wall_gaps)
+        self._sealed: tuple[OccupancyGrid, OccupancyGrid] | None = None  # (given, sealed)
+
+    def _grid(self, occupancy: OccupancyGrid) -> OccupancyGrid:
+        if not self._seal:
+            return occupancy
+        if self._sealed is None or self._sealed[0] is not occupancy:
+            self._sealed = (occupancy, seal_wall_gaps(occupancy))
+        return self._sealed[1]
 
     def score(self, occupancy, score_grid, converged, poses):
-        return self._scorer.score(occupancy, score_grid, converged, poses)
+        return self._scorer.score(self._grid(occupancy), score_grid, converged, poses)
 
     def score_headings(self, occupancy, score_grid, converged, positions, yaws):
-        return self._scorer.score_headings(occupancy, score_grid, converged, positions, yaws)
+        return self._scorer.score_headings(self._grid(occupancy), score_grid, converged,
+                                           positions, yaws)
 
     def view_mask(self, occupancy, pose) -> np.ndarray:
-        return np.asarray(self._view_mask(occupancy, tuple(float(v) for v in pose),
+        return np.asarray(self._view_mask(self._grid(occupancy), tuple(float(v) for v in pose),
                                           self.view_config), dtype=bool)
 
 

@@ -98,7 +98,7 @@ class SegueConfig:
     #: while driving, replan when no reachable cell is left within this distance of the goal
     #: (the map grew an obstacle around it); negative: never
     replan_unreachable_goal_m: float = 0.2
-    view: ViewSettings = field(default_factory=ViewSettings)
+    view: ViewSettings = field(default_factory=ViewSettings)  #: the camera's view model
     reachability: ReachabilityConfig = field(default_factory=ReachabilityConfig)
     uniform: UniformSamplerConfig = field(default_factory=UniformSamplerConfig)
     importance: ImportanceSamplerConfig = field(default_factory=ImportanceSamplerConfig)

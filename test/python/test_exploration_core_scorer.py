@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 from explore_doubles import ref_view_mask, room_grid
 
-from segue.exploration.scores import CoreScorer, ViewSettings, core_scorer_factory
+from segue.exploration.scores import CoreScorer, ViewSettings, core_scorer_factory, seal_wall_gaps
 from segue.exploration.strategies import make_strategy
 from segue.exploration.types import Done, ExplorationInput, Goal
 
@@ -23,8 +23,10 @@ def test_the_test_double_sees_what_the_core_sees(rng):
     ious = []
     for _ in range(20):
         p = (rng.uniform(0.5, 5.5), rng.uniform(0.5, 3.5), rng.uniform(-np.pi, np.pi))
-        a, b = ref_view_mask(occ, p, VIEW), core.view_mask(occ, p)
-        ious.append((a & b).sum() / max((a | b).sum(), 1))
+        # the core scorer looks through the grid with its wall gaps sealed
+        a, b = ref_view_mask(seal_wall_gaps(occ), p, VIEW), core.view_mask(occ, p)
+        # (a pose inside a sealed cell sees nothing in both)
+        ious.append((a & b).sum() / (a | b).sum() if (a | b).any() else 1.0)
     assert np.median(ious) > 0.85 and min(ious) > 0.6
 
 
@@ -55,6 +57,7 @@ def test_rrg_gain_on_the_core_scorer_counts_unknown_cells():
                                   "reachability": {"robot_radius_m": 0.15}}, seed=0)
     g = s.next_goal(ExplorationInput(occ, None, None, None, (1.0, 1.0, 0.0)))
     assert isinstance(g, Goal)
-    full = core_scorer_factory(ViewSettings(hfov_rad=2 * np.pi, max_range_m=2.0), 1)
+    full = core_scorer_factory(ViewSettings(hfov_rad=2 * np.pi, max_range_m=2.0,
+                                            unknown_is_transparent=True), 1)
     seen = full.view_mask(occ, (g.pose.x, g.pose.y, 0.0))
     assert g.info["gain_cells"] == pytest.approx(np.sum(seen & ~occ.known_mask()))

@@ -1,3 +1,5 @@
+import dataclasses
+
 import numpy as np
 import pytest
 from explore_doubles import RefPoseScorer, ref_scorer_factory, room_grid
@@ -5,7 +7,7 @@ from explore_doubles import RefPoseScorer, ref_scorer_factory, room_grid
 from segue.config import ConfigError
 from segue.exploration.reachability import ReachabilityConfig
 from segue.exploration.rrg_nbv import RrgNbvConfig, RrgNbvStrategy, segments_clear
-from segue.exploration.scores import SCORE_SOURCES, ViewSettings
+from segue.exploration.scores import SCORE_SOURCES, ViewSettings, seal_wall_gaps
 from segue.exploration.segue_strategy import SegueConfig, SegueStrategy
 from segue.exploration.strategies import STRATEGIES, make_strategy
 from segue.exploration.types import Blacklist, Done, ExplorationInput, Goal
@@ -193,7 +195,10 @@ def test_rrg_graph_goal_gain_and_done():
     assert g.pose.x > 2.0
     assert g.info["gain_cells"] > 0
     # gain is the number of unknown cells a 360-degree 2 m LiDAR sees (reference scorer)
-    ref = RefPoseScorer(ViewSettings(hfov_rad=2 * np.pi, max_range_m=2.0))
+    # through unknown space (RNE's optimistic gain); the test double scores the raw grid (the
+    # core scorer seals wall gaps first: test_seal_wall_gaps)
+    ref = RefPoseScorer(ViewSettings(hfov_rad=2 * np.pi, max_range_m=2.0,
+                                     unknown_is_transparent=True))
     unknown = (~occ.known_mask()).astype(np.float32)
     expect = ref.score(occ, unknown, np.zeros_like(unknown, np.uint8),
                        np.array([[g.pose.x, g.pose.y, 0.0]])).total[0]
@@ -269,3 +274,30 @@ def test_rrg_replans_only_when_its_goal_is_walled_off():
     walled.data[:, gx - 1:gx + 2] = 100  # a wall through the goal
     new = s.reconsider(ExplorationInput(walled, None, None, None, (1.0, 1.0, 0.0)), g)
     assert new is not None and (isinstance(new, Done) or new.pose.x < g.pose.x)
+
+
+def test_seal_wall_gaps():
+    """Unknown cells next to an occupied cell block the core scorer's rays; a gap in a wall no
+    longer leaks into the unknown behind it, a doorway stays open."""
+    from segue.exploration.scores import CoreScorer
+    from segue.grid import FREE, OCCUPIED, UNKNOWN
+
+    occ = room_grid(8.0, 4.0, 0.1)
+    g = occ.geometry
+    occ.data[:, 40:] = UNKNOWN  # the east half is unexplored ...
+    occ.data[:, 40] = OCCUPIED  # ... behind a wall at x = 4.0 m
+    occ.data[20, 40] = UNKNOWN  # with a one-cell gap at y = 2.0 m
+    occ.data[5:12, 40] = FREE  # and a 0.7 m doorway
+    sealed = seal_wall_gaps(occ)
+    assert sealed.data[20, 40] == OCCUPIED and sealed.data[20, 41] == OCCUPIED
+    assert (sealed.data[7:10, 41] == UNKNOWN).all()  # the doorway's middle stays open
+    assert np.array_equal(sealed.data[:, :39], occ.data[:, :39])
+    view = ViewSettings(hfov_rad=0.2, max_range_m=3.0, unknown_is_transparent=True)
+    behind = np.zeros(g.shape, bool)
+    behind[:, 42:] = True
+    pose = (2.0, 2.05, 0.0)  # looking east straight at the gap
+    leaky = CoreScorer(dataclasses.replace(view, seal_wall_gaps=False), 1).view_mask(occ, pose)
+    tight = CoreScorer(view, 1).view_mask(occ, pose)
+    assert (leaky & behind).sum() > 5 and not (tight & behind).any()
+    door = CoreScorer(view, 1).view_mask(occ, (2.0, 0.85, 0.0))  # through the doorway
+    assert (door & behind).sum() > 5

@@ -4,7 +4,7 @@
 // Storage is sparse: only observed cells own a slot. A slot holds the cell's fused feature
 // (N values, stored as IEEE fp16, accumulated in fp32), its observation weight, score, argmax
 // class, convergence flag and global cell coordinates. Slots live in fixed-size chunks that are
-// allocated on demand, so memory is about N * 2 + 27 bytes per observed cell plus constants.
+// allocated on demand, so memory is about N * 2 + 28 bytes per observed cell plus constants.
 //
 // g is affine, so the fused logits equal the weighted mean of the observations' logits. The
 // logits of recently updated cells are kept in a fixed-size fp32 cache (least recently used cells
