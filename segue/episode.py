@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -171,15 +171,20 @@ def _blas_limit(threads: int):
 
 
 def run_episode(world, method: str, config: EpisodeConfig | None = None,
-                seed: int = 0) -> EpisodeResult:
+                seed: int = 0, progress: Callable[[float, float], None] | None = None
+                ) -> EpisodeResult:
     """Run ``method`` (a strategy name) on ``world`` (a ``segue.sim.world.World``, a .world path,
-    or ``"embedded"``) until the explorer finishes or a budget runs out."""
+    or ``"embedded"``) until the explorer finishes or a budget runs out.
+
+    ``progress(sim_time_s, path_length_m)``, if given, is called at every metrics sample
+    (``metrics_period_s`` of simulated time), for progress bars."""
     cfg = config or EpisodeConfig()
     with _blas_limit(cfg.blas_threads):
-        return _run_episode(world, method, cfg, seed)
+        return _run_episode(world, method, cfg, seed, progress)
 
 
-def _run_episode(world, method: str, cfg: EpisodeConfig, seed: int) -> EpisodeResult:
+def _run_episode(world, method: str, cfg: EpisodeConfig, seed: int,
+                 progress: Callable[[float, float], None] | None) -> EpisodeResult:
     from segue.core import OccupancyMapper
     from segue.mapping.metrics import average_entropy, coverage
     from segue.mapping.projection import project_depth, project_points
@@ -245,6 +250,8 @@ def _run_episode(world, method: str, cfg: EpisodeConfig, seed: int) -> EpisodeRe
         curves["coverage"].append(cov)
         curves["average_entropy"].append(ent)
         explorer.set_metrics(coverage=cov, average_entropy=ent)
+        if progress is not None:
+            progress(float(sim.time_s), float(path_m))
         tick("metrics", t0)
 
     while True:

@@ -54,15 +54,6 @@ WORLD_NAMES = ("embedded", *SHARED_WORLDS)
 WORLD_DISPLAY = {"embedded": "Embedded apartment", "small_house": "Small House",
                  "bookstore": "Bookstore"}
 
-#: Start poses used when a world has no spawn pose of its own: the same pose for every method,
-#: as in the paper. Small House: the pose the project's issues use (-6.67, -1.03, 0); Bookstore:
-#: the map origin, which is free. A world's own ``spawn_pose`` takes precedence.
-FALLBACK_START_POSES: dict[str, tuple[float, float, float]] = {
-    "small_house": (-6.67, -1.03, 0.0),
-    "bookstore": (0.0, 0.0, 0.0),
-}
-
-
 def canonical_params(params: Any) -> str:
     """Strategy parameters as canonical JSON (sorted keys, no spaces): the identity of a config."""
     return json.dumps(params or {}, sort_keys=True, separators=(",", ":"))
@@ -235,12 +226,11 @@ def resolve_world(name_or_path: str, model_paths: Sequence[str | Path] = ()) -> 
 
 
 def default_start_pose(spec: WorldSpec, world) -> tuple[float, float, float]:
-    """The world's own spawn pose, else :data:`FALLBACK_START_POSES`, else the simulator's rule
+    """The world's spawn pose (its own, or a shared world's documented start pose from
+    ``segue/sim/data/start_poses.yaml``, which ``load_world`` sets), else the simulator's rule
     (the free pose nearest the map origin)."""
     if world.spawn_pose is not None:
         return tuple(float(v) for v in world.spawn_pose)  # type: ignore[return-value]
-    if spec.name in FALLBACK_START_POSES:
-        return FALLBACK_START_POSES[spec.name]
     from segue.sim.robot import CollisionModel
     from segue.sim.simulator import SimConfig, find_free_pose
 

@@ -179,37 +179,21 @@ def _report(*msg) -> None:
             _QUEUE.put_nowait(msg)
 
 
-@contextlib.contextmanager
-def _progress_hook(key: str, min_interval_s: float = 0.5):
-    """Report the episode's simulated time while it runs.
-
-    ``run_episode`` has no progress callback, so inside this (worker) process the ``Explorer``
-    that ``segue.episode`` instantiates is swapped for a subclass whose ``step`` also reports the
-    observation's time; the original class is restored afterwards. Without the attribute (a
-    changed ``segue.episode``) there is no per-episode progress, nothing else changes.
-    """
-    import segue.episode as episode
-
-    original = getattr(episode, "Explorer", None)
-    if original is None or _QUEUE is None:
-        yield
-        return
+def _progress_reporter(key: str, min_interval_s: float = 0.5):
+    """A ``run_episode`` progress callback that sends the episode's simulated time to the
+    parent's progress bars (at most every ``min_interval_s`` of wall time); None without a
+    queue (in-process runs)."""
+    if _QUEUE is None:
+        return None
     last = [0.0]
 
-    class ReportingExplorer(original):  # type: ignore[misc, valid-type]
-        def step(self, obs):
-            out = super().step(obs)
-            now = time.monotonic()
-            if now - last[0] >= min_interval_s:
-                last[0] = now
-                _report("progress", key, float(obs.time_s))
-            return out
+    def report(sim_time_s: float, path_length_m: float) -> None:
+        now = time.monotonic()
+        if now - last[0] >= min_interval_s:
+            last[0] = now
+            _report("progress", key, float(sim_time_s))
 
-    episode.Explorer = ReportingExplorer
-    try:
-        yield
-    finally:
-        episode.Explorer = original
+    return report
 
 
 def run_spec(spec: EpisodeSpec, settings: Settings, out_dir: str | None) -> dict[str, Any]:
@@ -221,8 +205,8 @@ def run_spec(spec: EpisodeSpec, settings: Settings, out_dir: str | None) -> dict
     try:
         world = spec.world.load()
         cfg = settings.episode_config(spec)
-        with _progress_hook(spec.key):
-            result = run_episode(world, spec.config.method, cfg, seed=spec.seed)
+        result = run_episode(world, spec.config.method, cfg, seed=spec.seed,
+                             progress=_progress_reporter(spec.key))
         artifacts = ""
         if out_dir is not None:
             rel = Path("runs") / spec.slug

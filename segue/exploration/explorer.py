@@ -92,7 +92,11 @@ class Explorer:
         self.strategy = strategy
         self.client = client
         self.config = config or ExplorerConfig()
-        self.tracker = GoalTracker(client, self.config.navigation)
+        nav = self.config.navigation
+        override = getattr(strategy, "max_consecutive_failures", None)
+        if override is not None:  # the strategy's own give-up rule (frontier: never)
+            nav = dataclasses.replace(nav, max_consecutive_failures=int(override))
+        self.tracker = GoalTracker(client, nav)
         self.on_status = on_status
         self.state = ExplorerState.IDLE
         self.reason = "not started"

@@ -128,6 +128,11 @@ def find_frontiers(
 class FrontierStrategy(StrategyBase):
     """explore_lite's greedy frontier exploration."""
 
+    #: explore_lite never gives up on failed goals: it blacklists each one and goes on until no
+    #: frontier is left (centroids next to walls are often lethal for move_base, so failures
+    #: come in runs)
+    max_consecutive_failures = 0
+
     def __init__(self, config: FrontierConfig | None = None, seed: int = 0,
                  name: str = "frontier") -> None:
         self.config = config or FrontierConfig()

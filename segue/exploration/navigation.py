@@ -10,8 +10,8 @@ became of it:
   ``progress_min_distance_m`` below its best value so far): the goal is cancelled and fails as
   above, as explore_lite does.
 
-After ``max_consecutive_failures`` failures in a row :attr:`GoalTracker.gave_up` is true; the
-explorer stops with that reason. Time is whatever clock the caller passes (sim time in episodes,
+After ``max_consecutive_failures`` failures in a row (0: never) :attr:`GoalTracker.gave_up` is
+true; the explorer stops with that reason. Time is whatever clock the caller passes (sim time in episodes,
 ROS time on the robot), so the tracker is deterministic.
 """
 from __future__ import annotations
@@ -33,13 +33,15 @@ class GoalTrackerConfig:
     progress_timeout: float = 30.0  #: [s] without progress before a goal is abandoned
     progress_min_distance_m: float = 0.1  #: a drop of the goal distance that counts as progress
     blacklist_radius_m: float = 0.5  #: neighbourhood of a failed goal that is blacklisted [m]
-    max_consecutive_failures: int = 5  #: give up after this many failures in a row
+    #: give up after this many failures in a row (0: never; each failure is blacklisted anyway)
+    max_consecutive_failures: int = 5
 
     def __post_init__(self) -> None:
         check(self.progress_timeout > 0.0, "progress_timeout must be > 0")
         check(self.progress_min_distance_m > 0.0, "progress_min_distance_m must be > 0")
         check(self.blacklist_radius_m >= 0.0, "blacklist_radius_m must be >= 0")
-        check(self.max_consecutive_failures >= 1, "max_consecutive_failures must be >= 1")
+        check(self.max_consecutive_failures >= 0,
+              "max_consecutive_failures must be >= 0 (0 = never give up)")
 
 
 class GoalEvent(enum.Enum):
@@ -76,7 +78,8 @@ class GoalTracker:
 
     @property
     def gave_up(self) -> bool:
-        return self.consecutive_failures >= self.config.max_consecutive_failures
+        m = self.config.max_consecutive_failures
+        return m > 0 and self.consecutive_failures >= m
 
     def send(self, goal: Pose2D, robot_pose, time_s: float, blacklist_on_failure: bool = True
              ) -> None:

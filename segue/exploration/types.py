@@ -118,6 +118,9 @@ class StrategyBase:
     """Defaults for the optional parts of :class:`Strategy`: keep goals, ignore results."""
 
     name = "base"
+    #: the explorer's give-up rule for this strategy: None = its
+    #: ``navigation.max_consecutive_failures``; 0 = never give up (failed goals are blacklisted)
+    max_consecutive_failures: int | None = None
 
     def reconsider(self, obs: ExplorationInput, goal: Goal) -> Goal | Done | None:
         return None

@@ -41,6 +41,10 @@ class ProjectionConfig:
     zbuffer_tolerance_rel: float = 0.03  #: ... or this fraction of that depth, if larger
     zbuffer_dilation_patches: int = 0  #: take the nearest depth over (2k+1)^2 patches
     depth_stride_px: int = 4  #: project_depth uses every n-th pixel in u and v
+    #: points higher than this in the map frame (z up, REP-103/105; 0 = the ground the robot
+    #: drives on) are dropped [m]: a 2D map cell takes the features of what stands on it, not of
+    #: the ceiling above it (inf keeps everything)
+    max_height_m: float = 2.0
 
     def __post_init__(self) -> None:
         check(0 <= self.min_range_m < self.max_range_m, "need 0 <= min_range_m < max_range_m")
@@ -50,6 +54,7 @@ class ProjectionConfig:
         check(self.zbuffer_tolerance_rel >= 0, "zbuffer_tolerance_rel must be >= 0")
         check(self.zbuffer_dilation_patches >= 0, "zbuffer_dilation_patches must be >= 0")
         check(self.depth_stride_px >= 1, "depth_stride_px must be >= 1")
+        check(self.max_height_m > 0, "max_height_m must be > 0 (inf keeps every point)")
 
 
 @dataclass
@@ -63,6 +68,7 @@ class ProjectionDrops:
     behind_camera: int = 0
     outside_image: int = 0
     occluded: int = 0  #: behind a nearer surface in the same patch (z-buffer)
+    above_height: int = 0  #: higher than max_height_m in the map frame (the ceiling)
 
     @property
     def dropped(self) -> int:
@@ -184,9 +190,12 @@ def project_points(points_sensor: np.ndarray, camera: PinholeCamera, T_cam_senso
         vis = zbuffer_visible(patch_features, uv, p_cam[:, 2], config)
         drops.occluded = int((~vis).sum())
         idx, p, p_cam, uv = idx[vis], p[vis], p_cam[vis], uv[vis]
-    drops.kept = len(idx)
-    feats, logits = patch_features.sample(uv)
     points_map = transform_points(T_map_sensor, p)
+    low = points_map[:, 2] <= config.max_height_m
+    drops.above_height = int((~low).sum())
+    points_map, p_cam, uv = points_map[low], p_cam[low], uv[low]
+    drops.kept = len(points_map)
+    feats, logits = patch_features.sample(uv)
     ranges = np.linalg.norm(p_cam, axis=1)
     return Projection(points_map, feats, drops, logits, ranges, uv,
                       camera_pose_in_map(T_map_sensor, T_cam_sensor))
@@ -232,10 +241,13 @@ def project_depth(frame: CameraFrame, patch_features: PatchFeatures,
     inside = _in_image(camera, uv, config.image_margin_px)
     drops.outside_image = int((~inside).sum())
     uv, p_cam, r = uv[inside], p_cam[inside], r[inside]
-    drops.kept = len(r)
-    feats, logits = patch_features.sample(uv)
     T_map_cam = np.asarray(frame.T_map_cam, dtype=np.float64)
     points_map = transform_points(T_map_cam, p_cam)
+    low = points_map[:, 2] <= config.max_height_m
+    drops.above_height = int((~low).sum())
+    points_map, uv, r = points_map[low], uv[low], r[low]
+    drops.kept = len(r)
+    feats, logits = patch_features.sample(uv)
     return Projection(points_map, feats, drops, logits, r, uv, T_map_cam)
 
 

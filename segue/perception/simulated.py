@@ -71,7 +71,10 @@ class SimulatedExtractorConfig:
     confidence_jitter: float = 0.35  #: relative std of the signal amplitude per patch and frame
     noise_std: float = 1.0  #: per-dimension feature noise per patch and frame [logit units]
     distance_half_m: float = 3.5  #: depth at which q_distance = 0.5 [m]
-    angle_exponent: float = 0.5  #: q_angle = cos(incidence) ** angle_exponent
+    #: q_angle = cos(incidence) ** angle_exponent. 0.25: a floor 1.5 m ahead of the camera (0.55 m
+    #: up, incidence 70 deg) keeps q_angle = 0.77; with 0.5 (0.59) the fused floor cells of every
+    #: method stayed near 3.9 nats (a real model labels floors confidently at such angles)
+    angle_exponent: float = 0.25
     border_fraction: float = 0.15  #: width of the border band, fraction of min(H, W)
     border_min_quality: float = 0.4  #: q_border at the image edge
     confusion_similarity: float = 0.8  #: cosine between codes of classes in one group

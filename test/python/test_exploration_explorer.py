@@ -172,6 +172,17 @@ def test_explorer_blacklists_failures_and_gives_up():
     ex2.start()
     run(ex2, nav2)
     assert ex2.state == ExplorerState.DONE and s2.results == [False, False, True, False, False]
+    # a strategy that never gives up (frontier, as explore_lite) overrides the explorer's rule
+    nav3 = KinematicNavClient((0.5, 0.5, 0.0), occupancy=occ)
+    s3 = ListStrategy(walls + [(2.0, 2.0, 0.0)])
+    s3.max_consecutive_failures = 0
+    ex3 = Explorer(s3, nav3, ExplorerConfig(
+        navigation=GoalTrackerConfig(max_consecutive_failures=3)))
+    ex3.start()
+    run(ex3, nav3)
+    assert ex3.state == ExplorerState.DONE and s3.results == [False] * 4 + [True]
+    from segue.exploration.frontier import FrontierStrategy
+    assert FrontierStrategy.max_consecutive_failures == 0
 
 
 def test_explorer_pause_resume_and_stop():

@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+from segue.config import ConfigError
 from segue.camera import PinholeCamera
 from segue.frames import CameraFrame
 from segue.mapping.projection import (
@@ -214,3 +215,29 @@ def test_occluded_lidar_points_do_not_take_the_occluders_class():
     assert not (classes == cabinet).any()  # hidden wall cells: no feature or "wall"
     _, classes_without = results[False]
     assert (classes_without == cabinet).sum() >= 5  # what the z-buffer prevents
+
+
+def test_points_above_max_height_are_dropped_and_counted():
+    """The ceiling above a cell is not what stands on it: points higher than max_height_m (map
+    frame) are dropped, by both projections."""
+    pf = ramp_features()
+    # T_MAP_LIDAR is planar, so a LiDAR-frame point's z is its map height (the camera sits 0.1 m up)
+    low = lidar_point_at_pixel(70.0, 60.0, 3.0)
+    high = lidar_point_at_pixel(70.0, 5.0, 3.0)
+    assert transform_points(T_MAP_LIDAR, np.array([high]))[0, 2] > 1.0
+    cfg = ProjectionConfig(max_height_m=1.0)
+    proj = project_points(np.array([low, high]), CAM, T_CAM_LIDAR, T_MAP_LIDAR, pf, cfg)
+    assert proj.drops.kept == 1 and proj.drops.above_height == 1 and proj.drops.dropped == 1
+    np.testing.assert_allclose(proj.points_map, transform_points(T_MAP_LIDAR, np.array([low])))
+    # all points kept without the limit
+    inf = ProjectionConfig(max_height_m=np.inf)
+    assert project_points(np.array([low, high]), CAM, T_CAM_LIDAR, T_MAP_LIDAR, pf, inf).drops.kept == 2
+    depth = np.full((CAM.height, CAM.width), 3.0, np.float32)
+    T_map_cam = camera_pose_in_map(T_MAP_LIDAR, T_CAM_LIDAR)
+    frame = CameraFrame(np.zeros((CAM.height, CAM.width, 3), np.uint8), CAM, 0.0, depth,
+                        T_map_cam=T_map_cam)
+    d = project_depth(frame, pf, ProjectionConfig(depth_stride_px=7, max_height_m=1.0))
+    assert d.drops.above_height > 0 and d.drops.kept + d.drops.above_height == d.drops.points_in
+    assert (d.points_map[:, 2] <= 1.0).all()
+    with pytest.raises(ConfigError):
+        ProjectionConfig(max_height_m=0.0)
