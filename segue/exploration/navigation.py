@@ -11,8 +11,8 @@ became of it:
   above, as explore_lite does.
 
 After ``max_consecutive_failures`` failures in a row (0: never) :attr:`GoalTracker.gave_up` is
-true; the explorer stops with that reason. Time is whatever clock the caller passes (sim time in episodes,
-ROS time on the robot), so the tracker is deterministic.
+true; the explorer stops with that reason. Time is whatever clock the caller passes (sim time
+in episodes, ROS time on the robot), so the tracker is deterministic.
 """
 from __future__ import annotations
 

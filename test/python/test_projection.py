@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from segue.config import ConfigError
 from segue.camera import PinholeCamera
+from segue.config import ConfigError
 from segue.frames import CameraFrame
 from segue.mapping.projection import (
     Projection,
@@ -231,7 +231,8 @@ def test_points_above_max_height_are_dropped_and_counted():
     np.testing.assert_allclose(proj.points_map, transform_points(T_MAP_LIDAR, np.array([low])))
     # all points kept without the limit
     inf = ProjectionConfig(max_height_m=np.inf)
-    assert project_points(np.array([low, high]), CAM, T_CAM_LIDAR, T_MAP_LIDAR, pf, inf).drops.kept == 2
+    both = project_points(np.array([low, high]), CAM, T_CAM_LIDAR, T_MAP_LIDAR, pf, inf)
+    assert both.drops.kept == 2
     depth = np.full((CAM.height, CAM.width), 3.0, np.float32)
     T_map_cam = camera_pose_in_map(T_MAP_LIDAR, T_CAM_LIDAR)
     frame = CameraFrame(np.zeros((CAM.height, CAM.width, 3), np.uint8), CAM, 0.0, depth,
