@@ -86,8 +86,8 @@ class ExplorerNodeConfig:
     #: the explorer state machine's parameters (segue.exploration.ExplorerConfig fields)
     explorer: dict = field(default_factory=dict)
     #: the camera's view model (ViewSettings fields: hfov_rad, min_range_m, max_range_m,
-    #: unknown_is_transparent) for every strategy that scores views (SeGuE, No Score); a
-    #: strategy's own ``view`` entries win
+    #: unknown_is_transparent, seal_wall_gaps) for every strategy that scores views (SeGuE,
+    #: No Score); a strategy's own ``view`` entries win
     view: dict = field(default_factory=dict)
     scorer: str = "core"  #: "core" (in process) or "service" (the pose_scorer's score_poses)
     score_poses_service: str = "score_poses"

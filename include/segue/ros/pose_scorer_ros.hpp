@@ -20,6 +20,9 @@ namespace segue {
 struct PoseScorerRosParams {
   std::string map_frame = "map";   //!< frame of the grids and of the poses
   bool publish_view_mask = true;   //!< serve ~view_mask_pose -> ~view_mask (when subscribed)
+  //! unknown cells next to an occupied cell block rays (segue::sealWallGaps), as the explorer's
+  //! in-process scorer does (view.seal_wall_gaps)
+  bool seal_wall_gaps = true;
 
   //! Throws std::invalid_argument naming the first bad field.
   const PoseScorerRosParams& checkValid() const;

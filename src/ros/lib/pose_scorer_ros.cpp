@@ -101,6 +101,7 @@ std::pair<PoseScorerRosParams, PoseScorerConfig> PoseScorerRos::loadParams(const
   ParamReader r(pnh);
   r.get("map_frame", p.map_frame);
   r.get("publish_view_mask", p.publish_view_mask);
+  r.get("seal_wall_gaps", p.seal_wall_gaps);
   r.get("hfov_rad", c.view.hfov_rad);
   r.get("min_range_m", c.view.min_range_m);
   r.get("max_range_m", c.view.max_range_m);
@@ -178,9 +179,21 @@ struct PoseScorerRos::Impl {
       why = e.what();
       return false;
     }
+    if (prepared_map != map) ray_grid = rayGrid();
     prepared_map = map;
     prepared_score = score_grid;
     return true;
+  }
+
+  //! The occupancy values rays are cast through: the map, with its wall gaps sealed if so set.
+  std::vector<int8_t> rayGrid() const {
+    const OccupancyView occ(map->data.data(), map_geometry);
+    if (params.seal_wall_gaps) {
+      OccupancyConvention conv;
+      conv.occupied_threshold = scorer.config().view.occupied_threshold;
+      return sealWallGaps(occ, conv);
+    }
+    return std::vector<int8_t>(map->data.begin(), map->data.end());
   }
 
   bool onScorePoses(segue::ScorePoses::Request& req, segue::ScorePoses::Response& res) {
@@ -201,7 +214,7 @@ struct PoseScorerRos::Impl {
     res.score_sums.resize(n);
     std::vector<int32_t> counts(n);
     try {
-      const OccupancyView occ(map->data.data(), map_geometry);
+      const OccupancyView occ(ray_grid.data(), map_geometry);
       const GridView<const float> s(score.data(), map_geometry);
       const GridView<const uint8_t> c(converged.data(), map_geometry);
       ScoreOutputs out;
@@ -239,7 +252,8 @@ struct PoseScorerRos::Impl {
       pose.yaw_rad = yawOf(msg->pose.orientation);
       std::vector<uint8_t> mask(map_geometry.size());
       try {
-        computeViewMask(OccupancyView(map->data.data(), map_geometry), pose, scorer.config().view, mask.data());
+        const std::vector<int8_t> rays = rayGrid();
+        computeViewMask(OccupancyView(rays.data(), map_geometry), pose, scorer.config().view, mask.data());
       } catch (const std::exception& e) {
         ROS_WARN_THROTTLE(5.0, "pose_scorer: view mask failed: %s", e.what());
         return;
@@ -261,6 +275,7 @@ struct PoseScorerRos::Impl {
   ros::ServiceServer service;
   ros::Publisher mask_pub;
   nav_msgs::OccupancyGridConstPtr map, prepared_map;
+  std::vector<int8_t> ray_grid;  //!< prepared_map's values as rays see them (rayGrid())
   segue::ScoreGridConstPtr score_grid, prepared_score;
   GridGeometry map_geometry, score_geometry;
   std::vector<float> score;
