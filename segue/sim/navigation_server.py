@@ -73,6 +73,9 @@ class NavigationConfig:
     #: corners (pure pursuit cuts corners by up to about half the lookahead)
     lookahead_m: float = 0.3
     rotate_in_place_rad: float = 0.9  #: turn on the spot when the heading error exceeds this
+    #: depth of the strip ahead of the footprint's front edge that must be free of occupied cells
+    #: before driving forward [m] (0 = no check)
+    front_check_m: float = 0.1
     heading_gain: float = 2.0  #: w = gain * heading error (rotations in place, final yaw)
     slow_down_m: float = 0.6  #: speed ramps down linearly within this distance of the goal
     min_linear_mps: float = 0.05  #: slowest forward speed while following
@@ -105,6 +108,7 @@ class NavigationConfig:
         check(self.max_linear_mps > 0 and self.max_angular_radps > 0, "speed limits must be > 0")
         check(self.lookahead_m > 0, "lookahead_m must be > 0")
         check(0 < self.rotate_in_place_rad <= np.pi, "rotate_in_place_rad must be in (0, pi]")
+        check(self.front_check_m >= 0, "front_check_m must be >= 0 (0 = no check)")
         check(self.heading_gain > 0, "heading_gain must be > 0")
         check(self.slow_down_m >= 0 and self.min_linear_mps >= 0, "slow_down_m, min_linear_mps "
               "must be >= 0")
@@ -149,6 +153,7 @@ class NavigationServer:
         self.plan_version = 0  #: increments whenever :attr:`path` changes
         self.num_plans = 0  #: planning calls so far
         self.num_replans_blocked = 0  #: replans triggered by a blocked path
+        self.num_front_blocks = 0  #: control steps that the front check turned into a turn/stop
         self._path_index = 0
         self._last_plan_s = -np.inf
         self._last_block_check_s = -np.inf
@@ -290,7 +295,7 @@ class NavigationServer:
             return 0.0, 0.0
         if len(self.path) == 0:
             return 0.0, 0.0
-        return self._follow(x, y, yaw, dist_goal)
+        return self._follow(x, y, yaw, dist_goal, occupancy)
 
     # -- recovery -----------------------------------------------------------------------------
     def _is_stuck(self, x: float, y: float, yaw: float) -> bool:
@@ -376,13 +381,20 @@ class NavigationServer:
 
     def _backup_clear(self, x: float, y: float, yaw: float, occupancy: OccupancyGrid) -> bool:
         """Whether the map shows no occupied cell in the strip the robot backs up through."""
+        half_l = 0.5 * self.config.footprint_length_m
+        return self._strip_clear(x, y, yaw, -half_l - self.config.backup_distance_m, -half_l,
+                                 occupancy)
+
+    def _strip_clear(self, x: float, y: float, yaw: float, x0: float, x1: float,
+                     occupancy: OccupancyGrid) -> bool:
+        """Whether the map shows no occupied cell in the footprint-wide strip from ``x0`` to
+        ``x1`` along the robot's heading (robot frame [m])."""
         c = self.config
-        half_l, half_w = 0.5 * c.footprint_length_m, 0.5 * c.footprint_width_m
+        half_w = 0.5 * c.footprint_width_m
         g = occupancy.geometry
         occ = occupancy.occupied_mask()
         step = 0.5 * g.resolution_m
-        # sample the swept rectangle behind the footprint's back edge, in the robot frame
-        bx = np.arange(-half_l - c.backup_distance_m, -half_l + 1e-9, step)
+        bx = np.arange(x0, x1 + 1e-9, step)
         by = np.arange(-half_w, half_w + 1e-9, step)
         bx, by = np.meshgrid(bx, by)
         cs, sn = np.cos(yaw), np.sin(yaw)
@@ -415,7 +427,8 @@ class NavigationServer:
         self._path_index = 0
         return True
 
-    def _follow(self, x: float, y: float, yaw: float, dist_goal: float) -> tuple[float, float]:
+    def _follow(self, x: float, y: float, yaw: float, dist_goal: float,
+                occupancy: OccupancyGrid | None = None) -> tuple[float, float]:
         c = self.config
         p = self.path
         # advance along the path: nearest point at or after the current index (a window ahead)
@@ -440,6 +453,17 @@ class NavigationServer:
         v = float(np.clip(max(v, c.min_linear_mps), 0.0, c.max_linear_mps))
         w = 2.0 * v * np.sin(err) / L  # pure pursuit curvature
         w = float(np.clip(w, -c.max_angular_radps, c.max_angular_radps))
+        if c.front_check_m > 0 and occupancy is not None:
+            # a local planner's collision check: never drive the footprint's front edge into an
+            # occupied cell (pure pursuit cuts corners; a footprint corner then meets a wall the
+            # centre line clears). Turn on the spot towards the path instead; if already facing
+            # it, stop and let the stuck watchdog start the recovery behaviours
+            half_l = 0.5 * c.footprint_length_m
+            ahead = yaw + 0.5 * w * c.front_check_m / max(v, 1e-3)
+            if not self._strip_clear(x, y, ahead, half_l, half_l + c.front_check_m,
+                                     occupancy):
+                self.num_front_blocks += 1
+                return (0.0, self._turn(err)) if abs(err) > 0.1 else (0.0, 0.0)
         return v, w
 
     def _turn(self, err: float) -> float:

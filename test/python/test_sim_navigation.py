@@ -328,3 +328,26 @@ def test_back_up_is_skipped_when_the_map_shows_an_obstacle_behind():
     assert server.state() == GoalState.ABORTED
     assert server.recovery_log[0][1] == "back_up" and "skipped" in server.recovery_log[0][2]
     assert server.recovery_log[1][1] == "rotate"
+
+
+def test_front_check_turns_instead_of_driving_a_corner_into_a_wall():
+    """Pure pursuit alone would drive the footprint's front corner into the wall the path runs
+    along; the front check turns the robot on the spot towards the path first."""
+    g = grid()
+    g.data[:, 60:62] = OCCUPIED  # a wall at x = 3.0 m
+    x0 = 3.0 - 0.36  # the robot's centre 0.36 m from the wall: clear of it, facing 45 deg at it
+    server = NavigationServer()
+    server.send_goal(Pose2D(x0, 3.5, np.pi / 2))
+    pose = (x0, 1.0, np.pi / 4)
+    server.path = np.array([[x0, 1.0 + 0.05 * k] for k in range(51)])  # north, along the wall
+    v, w = server._follow(*pose, 2.5, g)
+    assert v == 0.0 and w > 0.0  # turns left (towards north, away from the wall), does not drive
+    assert server.num_front_blocks == 1
+    # facing along the path, the strip ahead is free: it drives
+    v, w = server._follow(x0, 1.0, np.pi / 2, 2.5, g)
+    assert v > 0.0
+    # without the check it would have driven towards the wall
+    off = NavigationServer(NavigationConfig(front_check_m=0.0))
+    off.send_goal(Pose2D(x0, 3.5, np.pi / 2))
+    off.path = server.path
+    assert off._follow(*pose, 2.5, g)[0] > 0.0
