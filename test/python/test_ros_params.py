@@ -68,8 +68,15 @@ def test_shipped_yaml_files_load():
     assert mapper == SemanticMapperNodeConfig()  # the file changes nothing
     extractor = build_extractor(mapper)  # the simulated extractor's params are valid
     assert extractor.head.num_classes == 150
-    view = ViewMaskConfig(**yaml_of("view.yaml"))
+    # view.yaml is the explorer's ViewSettings and the pose scorer's view parameters
+    from segue.exploration.scores import ViewSettings
+
+    v = yaml_of("view.yaml")
+    settings = ViewSettings(**v)
+    assert not settings.unknown_is_transparent and settings.seal_wall_gaps
+    view = ViewMaskConfig(**{k: x for k, x in v.items() if k != "seal_wall_gaps"})
     assert view.max_range_m == 5.0 and 1.7 < view.hfov_rad < 1.8
+    assert view.unknown_is_transparent == settings.unknown_is_transparent
 
 
 def test_unused_extractor_params_are_still_checked():
