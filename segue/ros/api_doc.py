@@ -133,7 +133,58 @@ def node_configs() -> dict[str, type]:
             "explorer": ExplorerNodeConfig}
 
 
+README_BEGIN = "<!-- node parameters: generated from docs/ros_api.md by " \
+    "`python3 -m segue.ros.api_doc --readme`; do not edit -->"
+README_END = "<!-- end of node parameters -->"
+
+
+def readme_parameter_block(ros_api_md: str) -> str:
+    """The README's node parameter section: each node's ``### Parameters`` table of
+    docs/ros_api.md in a collapsed ``<details>`` block, between the README markers."""
+    out = [README_BEGIN, ""]
+    node = ""
+    lines = ros_api_md.split("\n")
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        if line.startswith("## "):
+            node = line[3:].strip()
+        if line.startswith("### Parameters") and node:
+            j = i + 1
+            while j < len(lines) and not lines[j].startswith("|"):
+                j += 1
+            k = j
+            while k < len(lines) and lines[k].startswith("|"):
+                k += 1
+            out += [f"<details><summary><code>{node}</code>: {k - j - 2} parameters</summary>",
+                    "", *lines[j:k], "", "</details>", ""]
+            i = k
+            continue
+        i += 1
+    out.append(README_END)
+    return "\n".join(out)
+
+
+def update_readme(readme_path, ros_api_path) -> bool:
+    """Rewrite the README's parameter block from docs/ros_api.md; True if it changed."""
+    from pathlib import Path
+
+    readme = Path(readme_path).read_text()
+    a, b = readme.index(README_BEGIN), readme.index(README_END) + len(README_END)
+    new = readme[:a] + readme_parameter_block(Path(ros_api_path).read_text()) + readme[b:]
+    if new != readme:
+        Path(readme_path).write_text(new)
+    return new != readme
+
+
 if __name__ == "__main__":
+    if sys.argv[1:] == ["--readme"]:
+        from pathlib import Path
+
+        root = Path(__file__).resolve().parents[2]
+        changed = update_readme(root / "README.md", root / "docs" / "ros_api.md")
+        print("README.md updated" if changed else "README.md already up to date")
+        raise SystemExit(0)
     configs = node_configs()
     for name in sys.argv[1:] or list(configs):
         print(f"### {name}\n")

@@ -50,3 +50,17 @@ def test_units_from_names():
     assert unit_of("max_range_m") == "m" and unit_of("step_s") == "s"
     assert unit_of("max_angular_radps") == "rad/s" and unit_of("rate_hz") == "Hz"
     assert unit_of("hfov_deg") == "deg" and unit_of("seed") == ""
+
+
+def test_readme_lists_every_node_parameter():
+    """The README's parameter section is docs/ros_api.md's tables (regenerate with
+    ``python3 -m segue.ros.api_doc --readme``), one block per node."""
+    from segue.ros.api_doc import readme_parameter_block
+
+    readme = (REPO / "README.md").read_text()
+    block = readme_parameter_block(DOC)
+    assert block in readme, "README parameters are stale: python3 -m segue.ros.api_doc --readme"
+    for node in ("occupancy_mapper", "pose_scorer", "sim", "semantic_mapper", "explorer"):
+        assert f"<code>{node}</code>" in block
+    for name in [r[0] for r in rows(node_configs()["explorer"])]:
+        assert f"`{name}`" in block
