@@ -3,6 +3,9 @@
      mapper. Included by sim_explore.launch, jackal.launch and replay.launch; topic names are
      those of docs/ros_api.md (remap them in the including file). -->
 <launch>
+  <!-- occupancy_mapper's clear_max_z_m (beams clear cells only below this height [m]); empty:
+       config/occupancy_mapper.yaml's value -->
+  <arg name="clear_max_z_m" default=""/>
   <!-- simulated (ground-truth labels and depth: simulator and simulator bags) | dinov2 -->
   <arg name="extractor" default="simulated"/>
   <!-- lidar (project LiDAR points, the paper's way) | depth (depth image pixels) -->
@@ -33,6 +36,7 @@
         args="load segue/occupancy_mapper $(arg nodelet_manager)" output="screen"
         required="$(arg required)">
     <rosparam command="load" file="$(find segue)/config/occupancy_mapper.yaml"/>
+    <param name="clear_max_z_m" value="$(arg clear_max_z_m)" if="$(eval arg('clear_max_z_m') != '')"/>
     <remap from="points" to="$(arg lidar_topic)"/>
   </node>
 

@@ -40,6 +40,10 @@
   <include file="$(find segue)/launch/mapping.launch">
     <arg name="extractor" value="$(arg extractor)"/>
     <arg name="projection_source" value="$(arg projection_source)"/>
+    <!-- as segue.episode: the simulated VLP-16 sits 0.40 m up; beams clear cells only up to 5 cm
+         above it, so the tops of low furniture stay unknown instead of becoming known free cells
+         that no sensor can give a feature (with .inf SeGuE never stopped in the apartment) -->
+    <arg name="clear_max_z_m" value="0.45"/>
   </include>
 
   <node pkg="segue" type="explorer" name="explorer" output="screen" required="true">
