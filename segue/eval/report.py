@@ -173,13 +173,17 @@ def cost_notes(rows: Sequence[dict[str, Any]], worlds: Sequence[str]) -> list[st
 def speed_notes(rows: Sequence[dict[str, Any]], run_info: dict[str, Any]) -> list[str]:
     """The issue's speed targets, from the episodes' wall times."""
     notes = []
+    # Table I's SeGuE configurations (the sweeps' other sampler settings are not "a SeGuE
+    # episode" of the target)
     seg = [r for r in rows if r["world"] == "small_house" and r["method"].startswith("segue")
+           and r["params"] == default_config(r["method"]).params_json
            and not r.get("error") and r.get("wall_time_s") is not None]
     if seg:
         walls = np.array([r["wall_time_s"] for r in seg])
         ok = walls.max() < EPISODE_WALL_TARGET_S
-        notes.append(f"SeGuE episodes in the Small House: wall time median {np.median(walls):.0f}"
-                     f" s, max {walls.max():.0f} s over {len(walls)} episodes (target: under "
+        notes.append("SeGuE episodes (Table I's settings) in the Small House: wall time median "
+                     f"{np.median(walls):.0f} s, max {walls.max():.0f} s over {len(walls)} "
+                     "episodes (target: under "
                      f"{EPISODE_WALL_TARGET_S:.0f} s): **{'met' if ok else 'not met'}**.")
     t1 = [r for r in rows if not r.get("error") and r.get("wall_time_s") is not None
           and r["params"] == default_config(r["method"]).params_json]
