@@ -30,6 +30,16 @@ X_AXES = (("path_length_m", "path length [m]"), ("time_s", "simulated time [s]")
 Y_AXES = (("coverage", "coverage ↑"), ("average_entropy", "average entropy [nats] ↓"))
 
 
+def _save(fig, path: str | Path) -> Path:
+    """Lay out, write (PNG, 110 dpi, creating the folder) and close a figure."""
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    _plt().close(fig)
+    return path
+
+
 def _plt():
     import matplotlib
 
@@ -161,12 +171,7 @@ def map_figure(rows, out_dir: str | Path, world: str, path: str | Path,
             a.set_aspect("equal")
     fig.suptitle(f"{WORLD_DISPLAY.get(world, world)}: frontier exploration and SeGuE",
                  fontsize=12)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def curves_figure(rows, out_dir: str | Path, world: str, table: Table, path: str | Path
@@ -205,12 +210,7 @@ def curves_figure(rows, out_dir: str | Path, world: str, table: Table, path: str
     axes[0, 0].legend(fontsize=8, loc="lower right")
     fig.suptitle(f"{WORLD_DISPLAY.get(world, world)}: Table I methods, mean ± std over episodes "
                  "(final values held after an episode ends)", fontsize=11)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def sweeps_figure(rows, worlds: Sequence[str], tables: Sequence[Table], path: str | Path
@@ -255,12 +255,7 @@ def sweeps_figure(rows, worlds: Sequence[str], tables: Sequence[Table], path: st
     if not drawn:
         plt.close(fig)
         return None
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def make_figures(rows, out_dir: str | Path, worlds: Sequence[str], tables: Sequence[Table],
