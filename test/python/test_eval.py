@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from metric_doubles import entropy_of, one_hot_head
 
 from segue.eval import experiments as ex
 from segue.eval import paper, report, runner, tables
@@ -301,19 +302,6 @@ def test_report_and_sweep_figure_from_fake_rows(tmp_path):
 # The metric path of the evaluation on a hand-computed map
 # ---------------------------------------------------------------------------------------------
 
-def one_hot_head():
-    from segue.perception.heads import LinearHead
-
-    w = np.zeros((150, 2), np.float32)
-    w[0, 0] = 1.0
-    w[1, 1] = 1.0
-    return LinearHead(w, np.zeros(150, np.float32))
-
-
-def entropy_of(logits):
-    z = np.asarray(logits, float) - max(logits)
-    p = np.exp(z) / np.exp(z).sum()
-    return float(-(p * np.log(p)).sum())
 
 
 def test_eval_rows_use_the_papers_metrics_on_a_hand_computed_map(tmp_path):
