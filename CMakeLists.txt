@@ -15,6 +15,14 @@ option(SEGUE_NATIVE "Compile the core with -march=native (not for binaries shipp
 # Warnings are errors on everything this package compiles itself (not on ROS' generated code).
 set(SEGUE_WARNINGS -Wall -Wextra -Werror)
 
+# AddressSanitizer + UndefinedBehaviorSanitizer on everything (scripts/run_sanitizers.sh builds a
+# second workspace with this on; any report aborts the process).
+option(SEGUE_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(SEGUE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # pybind11 under catkin: the Python3 targets must exist before pybind11 looks for Python.
 find_package(Python3 REQUIRED COMPONENTS Interpreter Development)
 find_package(pybind11 CONFIG REQUIRED)
@@ -132,6 +140,13 @@ if(CATKIN_ENABLE_TESTING)
     catkin_add_gtest(segue_core_gtest ${SEGUE_GTEST_SOURCES})
     target_link_libraries(segue_core_gtest segue_core GTest::gtest_main)
     target_compile_options(segue_core_gtest PRIVATE ${SEGUE_WARNINGS})
+  endif()
+  # gtest of the ROS shells' message checks (test/cpp_ros): message headers, no ROS master
+  file(GLOB SEGUE_ROS_GTEST_SOURCES CONFIGURE_DEPENDS test/cpp_ros/*.cpp)
+  if(SEGUE_ROS_GTEST_SOURCES AND TARGET segue_nodelets)
+    catkin_add_gtest(segue_ros_gtest ${SEGUE_ROS_GTEST_SOURCES})
+    target_link_libraries(segue_ros_gtest segue_nodelets GTest::gtest_main)
+    target_compile_options(segue_ros_gtest PRIVATE ${SEGUE_WARNINGS})
   endif()
 
   find_package(rostest REQUIRED)

@@ -26,6 +26,11 @@ fi
 grep -E '^\[ *(RUN|OK|FAILED|PASSED) *\]|^\[ROSTEST\]|^SUMMARY|^ \* RESULT|tests? failed|FAILURE' \
   "$ws/../run_tests.log" | grep -vE '^\[ *(RUN|OK) *\]' || true
 
+section "C++ under AddressSanitizer + UndefinedBehaviorSanitizer (second build folder)"
+if ! bash "$repo/scripts/run_sanitizers.sh" "$ws/../asan_ws" "$results/segue"; then
+  failures+=("sanitizers (see .build/asan_ws/*.log)")
+fi
+
 section "pytest"
 cd "$repo"
 pytest-3 -p no:cacheprovider -q -ra --junitxml="$results/segue/pytest.xml" test/python

@@ -212,6 +212,8 @@ class ServiceScorer:
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         res = self._proxy([Pose2DMsg(float(x), float(y), float(t)) for x, y, t in poses])
         self.calls += 1
+        if not res.success:
+            raise rospy.ServiceException(f"{self.service}: {res.message}")
         return ScoreResult(np.asarray(res.scores, np.float32),
                            np.asarray(res.visible_counts, np.int32),
                            np.asarray(res.score_sums, np.float32))

@@ -73,14 +73,15 @@ class NodeletsWiring(unittest.TestCase):
         req = [Pose2DMsg(float(x), float(y), float(t)) for x, y, t in poses]
         return self.proxies[service](req)
 
-    def call_when_ready(self, service, poses, check, timeout_s=20.0):
-        """Call until ``check(response)`` holds (the nodelet gets grids asynchronously)."""
+    def call_when_ready(self, service, poses, check, timeout_s=20.0, accept_failures=False):
+        """Call until ``check(response)`` holds (the nodelet gets grids asynchronously). Unless
+        ``accept_failures``, only successful responses are checked."""
         deadline = time.monotonic() + timeout_s
         last = None
         while time.monotonic() < deadline:
             try:
                 last = self.call(service, poses)
-                if check(last):
+                if (last.success or accept_failures) and check(last):
                     return last
             except rospy.ServiceException:
                 pass
@@ -133,20 +134,23 @@ class NodeletsWiring(unittest.TestCase):
         self.score_pub.publish(grids_msg(sub, score, converged))
         self.assert_equal_to_binding(full_score, full_conv)
 
-    def test_5_unaligned_score_grid_fails_the_call(self):
+    def test_5_unaligned_score_grid_fails_the_call_with_its_reason(self):
         g = self.grid.geometry
         bad = GridGeometry(10, 10, g.resolution_m, g.origin_x_m + 0.021, g.origin_y_m)
         self.score_pub.publish(grids_msg(bad, np.ones(bad.shape, np.float32),
                                          np.zeros(bad.shape, np.uint8)))
-        deadline = time.monotonic() + 20.0
-        failed = False
-        while time.monotonic() < deadline and not failed:
-            try:
-                self.call("score_poses", self.poses[:3])
-                time.sleep(0.1)
-            except rospy.ServiceException:
-                failed = True
-        self.assertTrue(failed, "an unaligned score grid must fail ScorePoses")
+        res = self.call_when_ready("score_poses", self.poses[:3], lambda r: not r.success,
+                                   accept_failures=True)
+        self.assertIsNotNone(res)
+        self.assertFalse(res.success, "an unaligned score grid must fail ScorePoses")
+        self.assertIn("not aligned", res.message)
+        self.assertEqual(len(res.scores), 0)
+
+    def test_5b_non_finite_pose_fails_the_call_with_its_reason(self):
+        res = self.call("score_poses", [(0.5, float("nan"), 0.0)])
+        self.assertFalse(res.success)
+        self.assertIn("pose 0", res.message)
+        self.assertIn("not finite", res.message)
 
     def test_6_view_mask_topic_equals_the_binding(self):
         got = []

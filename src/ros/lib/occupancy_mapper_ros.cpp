@@ -28,6 +28,7 @@
 #include <vector>
 
 #include "segue/SaveOctomap.h"
+#include "segue/ros/msg_checks.hpp"
 #include "segue/ros/param_reader.hpp"
 
 namespace segue {
@@ -65,15 +66,6 @@ Eigen::Isometry3d toIsometry(const geometry_msgs::Transform& t) {
   T.linear() = q.toRotationMatrix();
   T.translation() = Eigen::Vector3d(t.translation.x, t.translation.y, t.translation.z);
   return T;
-}
-
-bool hasXyzFloatFields(const sensor_msgs::PointCloud2& msg) {
-  int found = 0;
-  for (const auto& f : msg.fields) {
-    if ((f.name == "x" || f.name == "y" || f.name == "z") && f.datatype == sensor_msgs::PointField::FLOAT32)
-      ++found;
-  }
-  return found == 3;
 }
 
 std_msgs::ColorRGBA heightColor(double z, double z_min, double z_max) {
@@ -158,11 +150,18 @@ struct OccupancyMapperRos::Impl {
           std::lock_guard<std::mutex> lock(mutex);
           ++dropped_tf;
           ROS_WARN_THROTTLE(5.0,
-                            "occupancy_mapper: no transform %s <- '%s' at %.3f (reason %d); %zu "
+                            "occupancy_mapper: no transform %s <- '%s' at %.3f: %s; %zu "
                             "cloud(s) dropped so far",
                             params.map_frame.c_str(), msg->header.frame_id.c_str(),
-                            msg->header.stamp.toSec(), static_cast<int>(reason), dropped_tf);
+                            msg->header.stamp.toSec(), filterFailureReasonText(static_cast<int>(reason)).c_str(),
+                            dropped_tf);
         });
+    // Time that runs backwards (a bag replayed with --loop, a simulator restarted): checkTimeJump.
+    cloud_sub.registerCallback(&Impl::watchStamp, this);
+    time_timer = nh.createWallTimer(ros::WallDuration(0.2), [this](const ros::WallTimerEvent&) {
+      std::lock_guard<std::mutex> lock(mutex);
+      checkTimeJump();
+    });
     map_pub = nh.advertise<nav_msgs::OccupancyGrid>("map", 1, /*latch=*/true);
     if (params.publish_markers && mapper.hasOctomap()) {
       markers_pub = nh.advertise<visualization_msgs::MarkerArray>("occupied_voxels", 1);
@@ -181,13 +180,60 @@ struct OccupancyMapperRos::Impl {
              params.map_frame.c_str());
   }
 
+  //! Time running backwards, in either of its two forms, resets the tf buffer and the queue of
+  //! clouds waiting for transforms (all stamped in the abandoned future); the map is kept.
+  //! - ros::Time::now() jumps back (sim time: a restarted simulator, `rosbag play --clock --loop`).
+  //!   tf2_ros's listener clears its buffer itself on the next tf message; this also clears the
+  //!   cloud queue and the publishing timers.
+  //! - The data's stamps jump back while the clock runs on (a bag looped on wall time, a driver
+  //!   restarted with another time base): no listener notices, the buffer keeps its newest data,
+  //!   every new transform is "TF_OLD_DATA" and every new cloud is older than the buffer holds.
+  //!   A cloud stamped more than kTimeJumpTolerance before the newest one seen triggers the reset.
+  //! Runs on a wall-time timer (sim-time timers stall across a jump, and the tf filter's queue
+  //! must not be cleared from inside its own callback). Returns true when it reset.
+  bool checkTimeJump() {
+    const ros::Time now = ros::Time::now();
+    const ros::Time before = last_now;
+    const bool clock_jumped = !before.isZero() && now + ros::Duration(kTimeJumpTolerance) < before;
+    last_now = now;
+    if (!clock_jumped && stamp_jump_s <= 0.0) return false;
+    ++time_jumps;
+    if (clock_jumped) {
+      ROS_WARN("occupancy_mapper: the clock jumped back by %.2f s (a restarted simulator or a bag loop): "
+               "tf buffer, the queue of waiting clouds and the publishing timers reset, map kept (%zu "
+               "jump(s) so far)",
+               (before - now).toSec(), time_jumps);
+    } else {
+      ROS_WARN("occupancy_mapper: cloud stamps jumped back by %.2f s while the clock ran on (a bag looped "
+               "on wall time?): tf buffer and the queue of waiting clouds reset, map kept (%zu jump(s) so far)",
+               stamp_jump_s, time_jumps);
+    }
+    stamp_jump_s = 0.0;
+    if (clock_jumped) newest_cloud_stamp = ros::Time();  // the stamps went back with the clock
+    tf_filter.clear();
+    tf_buffer.clear();  // static transforms survive (tf2 keeps them through clear())
+    last_map_pub = last_markers_pub = ros::Time();
+    return true;
+  }
+
+  //! Every cloud as it arrives, before the tf filter: watches its stamp for a jump back.
+  void watchStamp(const sensor_msgs::PointCloud2ConstPtr& msg) {
+    std::lock_guard<std::mutex> lock(mutex);
+    const ros::Time stamp = msg->header.stamp;
+    if (!newest_cloud_stamp.isZero() && stamp + ros::Duration(kTimeJumpTolerance) < newest_cloud_stamp) {
+      stamp_jump_s = (newest_cloud_stamp - stamp).toSec();
+    }
+    newest_cloud_stamp = stamp;
+  }
+
   void cloudCallback(const sensor_msgs::PointCloud2ConstPtr& msg) {
     std::lock_guard<std::mutex> lock(mutex);
     ++clouds_in;
-    if (!hasXyzFloatFields(*msg)) {
+    const std::string bad = checkCloudLayout(*msg);
+    if (!bad.empty()) {
       ++dropped_bad;
-      ROS_WARN_THROTTLE(5.0, "occupancy_mapper: cloud without float32 x, y, z fields dropped (%zu so far)",
-                        dropped_bad);
+      ROS_WARN_THROTTLE(5.0, "occupancy_mapper: malformed cloud from '%s' dropped: %s (%zu so far)",
+                        msg->header.frame_id.c_str(), bad.c_str(), dropped_bad);
       return;
     }
     Cloud cloud;
@@ -361,6 +407,7 @@ struct OccupancyMapperRos::Impl {
   OccupancyMapperRosParams params;
   OccupancyMapper mapper;
   std::mutex mutex;
+  static constexpr double kTimeJumpTolerance = 1.0;  //!< [s] of backwards time that count as a jump
   tf2_ros::Buffer tf_buffer;
   tf2_ros::TransformListener tf_listener;
   message_filters::Subscriber<sensor_msgs::PointCloud2> cloud_sub;
@@ -368,8 +415,11 @@ struct OccupancyMapperRos::Impl {
   ros::Publisher map_pub, markers_pub;
   ros::ServiceServer save_srv;
   ros::Timer map_timer;
+  ros::WallTimer time_timer;
   std::uint64_t published_revision = 0;
-  ros::Time last_stamp, last_map_pub, last_markers_pub;
+  ros::Time last_stamp, last_map_pub, last_markers_pub, last_now, newest_cloud_stamp;
+  double stamp_jump_s = 0.0;  //!< set by watchStamp, handled by checkTimeJump
+  std::size_t time_jumps = 0;
   std::size_t clouds_in = 0, clouds_used = 0, dropped_tf = 0, dropped_bad = 0, dropped_rejected = 0;
   std::size_t dropped_nonfinite = 0, dropped_body = 0;
 };

@@ -15,6 +15,7 @@
 #include "segue/ScoreGrid.h"
 #include "segue/ScorePoses.h"
 #include "segue/core/view_mask.hpp"
+#include "segue/ros/msg_checks.hpp"
 #include "segue/ros/param_reader.hpp"
 
 namespace segue {
@@ -35,13 +36,11 @@ double shortestDecimal(float v) {
   return std::strtod(buf, nullptr);
 }
 
-//! Grid geometry of a MapMetaData; std::invalid_argument for a rotated origin.
-GridGeometry geometryOf(const nav_msgs::MapMetaData& info) {
-  const auto& q = info.origin.orientation;
-  const double yaw = std::atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z));
-  if (std::abs(q.x) > 1e-6 || std::abs(q.y) > 1e-6 || std::abs(yaw) > 1e-6) {
-    throw std::invalid_argument("rotated grid origins are not supported");
-  }
+//! Grid geometry of a MapMetaData holding `data_size` values; std::invalid_argument naming the
+//! problem (segue::checkGridInfo) for a malformed one.
+GridGeometry geometryOf(const nav_msgs::MapMetaData& info, std::size_t data_size) {
+  const std::string bad = checkGridInfo(info, data_size);
+  if (!bad.empty()) throw std::invalid_argument(bad);
   GridGeometry g;
   g.width = static_cast<int>(info.width);
   g.height = static_cast<int>(info.height);
@@ -135,26 +134,28 @@ struct PoseScorerRos::Impl {
 
   void onMap(const nav_msgs::OccupancyGridConstPtr& msg) {
     try {
-      const GridGeometry g = geometryOf(msg->info);
-      if (msg->data.size() != g.size()) throw std::invalid_argument("data size does not match width x height");
+      const GridGeometry g = geometryOf(msg->info, msg->data.size());
       std::lock_guard<std::mutex> lock(mutex);
       map = msg;
       map_geometry = g;
     } catch (const std::exception& e) {
-      ROS_WARN_THROTTLE(5.0, "pose_scorer: map dropped: %s", e.what());
+      ++dropped_maps;
+      ROS_WARN_THROTTLE(5.0, "pose_scorer: map dropped: %s (%zu so far)", e.what(), dropped_maps);
     }
   }
 
   void onScoreGrid(const segue::ScoreGridConstPtr& msg) {
     try {
-      const GridGeometry g = geometryOf(msg->info);
-      if (msg->score.size() != g.size() || msg->converged.size() != g.size())
-        throw std::invalid_argument("score/converged sizes do not match width x height");
+      const GridGeometry g = geometryOf(msg->info, msg->score.size());
+      if (msg->converged.size() != g.size())
+        throw std::invalid_argument("converged holds " + std::to_string(msg->converged.size()) + " flags for " +
+                                    std::to_string(g.size()) + " cells");
       std::lock_guard<std::mutex> lock(mutex);
       score_grid = msg;
       score_geometry = g;
     } catch (const std::exception& e) {
-      ROS_WARN_THROTTLE(5.0, "pose_scorer: score grid dropped: %s", e.what());
+      ++dropped_score_grids;
+      ROS_WARN_THROTTLE(5.0, "pose_scorer: score grid dropped: %s (%zu so far)", e.what(), dropped_score_grids);
     }
   }
 
@@ -196,13 +197,34 @@ struct PoseScorerRos::Impl {
     return std::vector<int8_t>(map->data.begin(), map->data.end());
   }
 
+  //! Always returns true: a failure is success = false with the reason in `message`, so that the
+  //! client reads why (a false return reaches rospy as an empty ServiceException).
   bool onScorePoses(segue::ScorePoses::Request& req, segue::ScorePoses::Response& res) {
     std::lock_guard<std::mutex> lock(mutex);
-    std::string why;
-    if (!prepare(why)) {
-      ROS_WARN_THROTTLE(5.0, "pose_scorer: score_poses failed: %s", why.c_str());
-      return false;  // the client sees a ServiceException
+    res.success = false;
+    std::string why = checkPoses(req.poses);
+    if (why.empty() && prepare(why)) {
+      try {
+        scoreInto(req, res);
+        res.success = true;
+        ++calls;
+        ROS_DEBUG("pose_scorer: scored %zu poses (%zu calls)", req.poses.size(), calls);
+        return true;
+      } catch (const std::exception& e) {
+        why = e.what();
+      }
     }
+    ++failed_calls;
+    res.scores.clear();
+    res.visible_counts.clear();
+    res.score_sums.clear();
+    res.message = why;
+    ROS_WARN_THROTTLE(5.0, "pose_scorer: score_poses failed: %s (%zu failed calls)", why.c_str(), failed_calls);
+    return true;
+  }
+
+  //! The core scorer on the prepared grids (mutex held); throws std::exception on failure.
+  void scoreInto(const segue::ScorePoses::Request& req, segue::ScorePoses::Response& res) {
     const std::size_t n = req.poses.size();
     std::vector<double> poses(3 * n);
     for (std::size_t i = 0; i < n; ++i) {
@@ -213,23 +235,16 @@ struct PoseScorerRos::Impl {
     res.scores.resize(n);
     res.score_sums.resize(n);
     std::vector<int32_t> counts(n);
-    try {
-      const OccupancyView occ(ray_grid.data(), map_geometry);
-      const GridView<const float> s(score.data(), map_geometry);
-      const GridView<const uint8_t> c(converged.data(), map_geometry);
-      ScoreOutputs out;
-      out.mean = res.scores.data();
-      out.count = counts.data();
-      out.total = res.score_sums.data();
-      scorer.score(occ, s, c, poses.data(), n, out);
-    } catch (const std::exception& e) {
-      ROS_WARN_THROTTLE(5.0, "pose_scorer: score_poses failed: %s", e.what());
-      return false;
-    }
+    const OccupancyView occ(ray_grid.data(), map_geometry);
+    const GridView<const float> s(score.data(), map_geometry);
+    const GridView<const uint8_t> c(converged.data(), map_geometry);
+    ScoreOutputs out;
+    out.mean = res.scores.data();
+    out.count = counts.data();
+    out.total = res.score_sums.data();
+    scorer.score(occ, s, c, poses.data(), n, out);
     res.visible_counts.assign(counts.begin(), counts.end());
-    ++calls;
-    ROS_DEBUG("pose_scorer: scored %zu poses (%zu calls)", n, calls);
-    return true;
+    res.message = "scored " + std::to_string(n) + " poses";
   }
 
   void onViewMaskPose(const geometry_msgs::PoseStampedConstPtr& msg) {
@@ -250,6 +265,10 @@ struct PoseScorerRos::Impl {
       pose.x_m = msg->pose.position.x;
       pose.y_m = msg->pose.position.y;
       pose.yaw_rad = yawOf(msg->pose.orientation);
+      if (!std::isfinite(pose.x_m) || !std::isfinite(pose.y_m) || !std::isfinite(pose.yaw_rad)) {
+        ROS_WARN_THROTTLE(5.0, "pose_scorer: view mask pose is not finite; ignored");
+        return;
+      }
       std::vector<uint8_t> mask(map_geometry.size());
       try {
         const std::vector<int8_t> rays = rayGrid();
@@ -280,7 +299,7 @@ struct PoseScorerRos::Impl {
   GridGeometry map_geometry, score_geometry;
   std::vector<float> score;
   std::vector<uint8_t> converged;
-  std::size_t calls = 0;
+  std::size_t calls = 0, failed_calls = 0, dropped_maps = 0, dropped_score_grids = 0;
 };
 
 PoseScorerRos::PoseScorerRos(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {

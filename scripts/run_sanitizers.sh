@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# The C++ under AddressSanitizer + UndefinedBehaviorSanitizer, in a second build folder:
+#   - the core's gtests (segue_core_gtest) and the ROS shells' gtests (segue_ros_gtest, which fuzz
+#     PointCloud2 layouts through the checks and pcl::fromROSMsg), leak checking on;
+#   - the ROS shells themselves: the standalone occupancy_mapper_node and pose_scorer_node under
+#     the faults rostest (malformed clouds, a clock that jumps back). A nodelet manager is not
+#     sanitized, so it cannot load sanitized plugins: the standalone nodes carry the same classes.
+# Any sanitizer report aborts the process and fails this script.
+#   usage: scripts/run_sanitizers.sh [WORKSPACE] [RESULTS_DIR]
+set -uo pipefail
+repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+ws=${1:-$repo/.build/asan_ws}
+results=${2:-$ws/test_results}
+mkdir -p "$ws/src" "$results"
+ln -sfn "$repo" "$ws/src/segue"
+# a workspace of its own: nothing from the main build's environment leaks in
+unset CMAKE_PREFIX_PATH ROS_PACKAGE_PATH PYTHONPATH LD_LIBRARY_PATH PKG_CONFIG_PATH ROSLISP_PACKAGE_DIRECTORIES
+
+targets=(segue_core_gtest segue_ros_gtest occupancy_mapper_node pose_scorer_node segue_generate_messages)
+echo "sanitizers: building ${targets[*]} with -fsanitize=address,undefined in $ws"
+if ! (cd "$ws" && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCMAKE_BUILD_TYPE=Release \
+        -DCATKIN_ENABLE_TESTING=ON -DSEGUE_SANITIZE=ON -j"${JOBS:-2}" "${targets[@]}") > "$ws/build.log" 2>&1; then
+  tail -n 60 "$ws/build.log"
+  echo "sanitizers: BUILD FAILED (full log: $ws/build.log)"
+  exit 1
+fi
+# shellcheck disable=SC1091
+source "$ws/devel/setup.bash"
+export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+failures=()
+for t in segue_core_gtest segue_ros_gtest; do
+  bin=$(find "$ws/devel" -type f -name "$t" -perm -u+x | head -n 1)
+  if [ -z "$bin" ]; then failures+=("$t (not built)"); continue; fi
+  echo "sanitizers: $t"
+  if ! ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 "$bin" --gtest_brief=1 \
+        --gtest_output="xml:$results/asan-$t.xml" > "$ws/$t.log" 2>&1; then
+    tail -n 60 "$ws/$t.log"
+    failures+=("$t")
+  else
+    grep -E '^\[  PASSED  \]' "$ws/$t.log" || true
+  fi
+done
+
+# The ROS shells. ROS' own libraries keep singletons to exit: no leak checking for the nodes.
+echo "sanitizers: occupancy_mapper_faults.test with the sanitized standalone nodes"
+export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
+export ROS_TEST_RESULTS_DIR=$ws/rostest_results
+if ! rostest --text segue occupancy_mapper_faults.test nodelets:=false > "$ws/rostest.log" 2>&1; then
+  tail -n 80 "$ws/rostest.log"
+  failures+=("occupancy_mapper_faults.test under ASan/UBSan")
+fi
+if grep -qE 'ERROR: AddressSanitizer|runtime error:' "$ws/rostest.log" "${ROS_HOME:-$HOME/.ros}"/log/latest/*.log 2>/dev/null; then
+  grep -hE -A5 'ERROR: AddressSanitizer|runtime error:' "$ws/rostest.log" | head -n 40
+  failures+=("sanitizer report in the nodes")
+fi
+grep -E '^SUMMARY|RESULT|Ran [0-9]+ test' "$ws/rostest.log" || true
+find "$ROS_TEST_RESULTS_DIR" -name '*.xml' -exec cp {} "$results/" \; 2>/dev/null
+
+if ((${#failures[@]})); then
+  echo "sanitizers: FAILED: ${failures[*]}"
+  exit 1
+fi
+echo "sanitizers: clean (gtests and the faults rostest under ASan/UBSan)"
