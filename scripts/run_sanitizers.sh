@@ -13,7 +13,8 @@ ws=${1:-$repo/.build/asan_ws}
 results=${2:-$ws/test_results}
 mkdir -p "$ws/src" "$results"
 ln -sfn "$repo" "$ws/src/segue"
-# a workspace of its own: nothing from the main build's environment leaks in
+# Debian's python3 (never a pyenv one first on PATH), and nothing from the main build's environment
+export PATH=/usr/bin:/bin:/usr/sbin:/sbin:$PATH
 unset CMAKE_PREFIX_PATH ROS_PACKAGE_PATH PYTHONPATH LD_LIBRARY_PATH PKG_CONFIG_PATH ROSLISP_PACKAGE_DIRECTORIES
 
 targets=(segue_core_gtest segue_ros_gtest occupancy_mapper_node pose_scorer_node segue_generate_messages)
