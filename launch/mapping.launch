@@ -28,6 +28,12 @@
   <arg name="depth_topic" default="camera/depth/image_raw"/>
   <arg name="labels_topic" default="camera/labels"/>
   <arg name="required" default="false"/>
+  <!-- the semantic mapper's periodic checkpoint [s of stamp time; 0: off] and its folder
+       (relative: ROS_HOME); a mapper restarted in the same launch resumes from it -->
+  <arg name="checkpoint_period_s" default="20.0"/>
+  <arg name="checkpoint_dir" default="segue_checkpoint"/>
+  <!-- restart a semantic mapper that died (not with required:=true) -->
+  <arg name="respawn_semantic_mapper" default="true"/>
 
   <node pkg="nodelet" type="nodelet" name="$(arg nodelet_manager)" args="manager"
         output="screen" required="$(arg required)"/>
@@ -48,12 +54,15 @@
   </node>
 
   <node pkg="segue" type="semantic_mapper" name="semantic_mapper" output="screen"
-        machine="$(arg semantic_machine)" required="$(arg required)">
+        machine="$(arg semantic_machine)" required="$(arg required)"
+        respawn="$(eval arg('respawn_semantic_mapper') and not arg('required'))" respawn_delay="2">
     <rosparam command="load" file="$(find segue)/config/semantic_mapper.yaml"/>
     <param name="extractor" value="$(arg extractor)"/>
     <param name="projection_source" value="$(arg projection_source)"/>
     <param name="load_map" value="$(arg load_map)"/>
     <param name="save_on_shutdown" value="$(arg save_on_shutdown)"/>
+    <param name="checkpoint_period_s" value="$(arg checkpoint_period_s)"/>
+    <param name="checkpoint_dir" value="$(arg checkpoint_dir)"/>
     <param name="dinov2/variant" value="$(arg dinov2_variant)"/>
     <param name="dinov2/weights_path" value="$(arg dinov2_weights)"/>
     <param name="dinov2/head_path" value="$(arg dinov2_head)"/>

@@ -44,6 +44,9 @@
          above it, so the tops of low furniture stay unknown instead of becoming known free cells
          that no sensor can give a feature (with .inf SeGuE never stopped in the apartment) -->
     <arg name="clear_max_z_m" value="0.45"/>
+    <!-- on any shutdown (the end, SIGINT/SIGTERM, a required node's death) the mapper writes
+         its map beside the explorer's results -->
+    <arg name="save_on_shutdown" value="$(arg output_dir)"/>
   </include>
 
   <node pkg="segue" type="explorer" name="explorer" output="screen" required="true">

@@ -38,6 +38,13 @@ for f in semantic_map.npz semantic_map.json semantic_map_occupancy.pgm semantic_
 done
 echo
 if [ $rc -eq 124 ]; then echo "== the demo ran into its wall-clock limit of ${wall_limit} s"; fi
+# roslaunch exits 0 when a required node dies: name the node that did (the sim, a crash)
+if ! died=$(/usr/bin/python3 -m segue.ros.launch_watch --log "$log" 2>&1); then
+  echo "== make demo FAILED: ${died#launch_watch: }"
+  echo "   last lines of $log:"
+  tail -n 30 "$log"
+  exit 1
+fi
 if ((${#missing[@]})); then
   echo "== make demo FAILED after ${elapsed} s (roslaunch exit $rc); missing: ${missing[*]}"
   echo "   last lines of $log:"

@@ -128,7 +128,25 @@ class Explorer:
         self.done_reason = reason
         self._transition(ExplorerState.DONE, reason)
 
-    def pause(self) -> None:
+    def fail(self, reason: str) -> None:
+        """Cancel any goal and finish (``failed``) with ``reason`` (the owner's own faults)."""
+        if self.state.finished:
+            return
+        self.tracker.cancel()
+        self.goal = None
+        self.done_reason = reason
+        self._transition(ExplorerState.FAILED, reason)
+
+    def adopt(self, goal: Goal, robot_pose, time_s: float, reason: str) -> None:
+        """Take over ``goal`` (an explorer restarted from its checkpoint): send it again and
+        navigate to it. Only from ``waiting`` once the server is ready, or from ``planning``."""
+        self._time_s = float(time_s)
+        self.goal = goal
+        self.tracker.send(goal.pose, robot_pose, time_s)
+        self._last_reconsider_s = float(time_s)
+        self._transition(ExplorerState.NAVIGATING, reason)
+
+    def pause(self, reason: str = "paused on request") -> None:
         """Cancel the current goal and hold until :meth:`resume`."""
         if self.state in (ExplorerState.IDLE, ExplorerState.PAUSED) or self.state.finished:
             return
@@ -136,18 +154,18 @@ class Explorer:
                                                            ExplorerState.WAITING)
                               else ExplorerState.PLANNING)
         self.tracker.cancel()
-        self._transition(ExplorerState.PAUSED, "paused on request")
+        self._transition(ExplorerState.PAUSED, reason)
 
-    def resume(self) -> None:
+    def resume(self, reason: str = "resumed") -> None:
         """Continue after :meth:`pause`: plan anew (the map has changed), or drive home again."""
         if self.state != ExplorerState.PAUSED:
             return
         if self._resume_state == ExplorerState.RETURNING:
-            self._send_home("resumed; driving back to the start pose")
+            self._send_home(f"{reason}; driving back to the start pose")
         elif self._resume_state == ExplorerState.WAITING:
-            self._transition(ExplorerState.WAITING, "resumed; waiting for the move_base server")
+            self._transition(ExplorerState.WAITING, f"{reason}; waiting for the move_base server")
         else:
-            self._transition(ExplorerState.PLANNING, "resumed")
+            self._transition(ExplorerState.PLANNING, reason)
 
     @property
     def finished(self) -> bool:
@@ -209,8 +227,23 @@ class Explorer:
         self._record("plan", reason, planning_time_s=dt)
         self._transition(ExplorerState.NAVIGATING, reason)
 
+    def _server_event(self, event: GoalEvent, why: str) -> bool:
+        """The move_base server was lost (hold, say so once) or is back (goal re-sent)."""
+        if event == GoalEvent.SERVER_LOST:
+            if not self.reason.startswith("move_base server lost"):
+                self._transition(self.state, why)
+            else:
+                self.reason = why
+            return True
+        if event == GoalEvent.RESENT:
+            self._transition(self.state, why)
+            return True
+        return False
+
     def _navigate(self, obs: ExplorationInput) -> None:
         event, why = self.tracker.update(obs.robot_pose, obs.time_s)
+        if self._server_event(event, why):
+            return
         if event == GoalEvent.REACHED:
             self.strategy.notify_result(self.goal, True)
             self.goal = None
@@ -246,6 +279,8 @@ class Explorer:
 
     def _return(self, obs: ExplorationInput) -> None:
         event, why = self.tracker.update(obs.robot_pose, obs.time_s)
+        if self._server_event(event, why):
+            return
         if event == GoalEvent.REACHED:
             self._transition(ExplorerState.DONE, f"{self.done_reason}; returned to the start pose")
         elif event == GoalEvent.FAILED:

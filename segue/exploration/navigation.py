@@ -10,6 +10,12 @@ became of it:
   ``progress_min_distance_m`` below its best value so far): the goal is cancelled and fails as
   above, as explore_lite does.
 
+* The action server is lost while a goal is active (the client's ``server_ready()`` turns false:
+  its status topic went silent or it disconnected): SERVER_LOST, every update until it is back;
+  the progress timeout is held meanwhile. When it is back the goal is re-sent (RESENT), as it is
+  when a server that restarted between two updates reports the goal LOST (at most
+  ``max_goal_resends`` times per goal; a goal lost more often fails as above).
+
 After ``max_consecutive_failures`` failures in a row (0: never) :attr:`GoalTracker.gave_up` is
 true; the explorer stops with that reason. Time is whatever clock the caller passes (sim time
 in episodes, ROS time on the robot), so the tracker is deterministic.
@@ -35,6 +41,8 @@ class GoalTrackerConfig:
     blacklist_radius_m: float = 0.5  #: neighbourhood of a failed goal that is blacklisted [m]
     #: give up after this many failures in a row (0: never; each failure is blacklisted anyway)
     max_consecutive_failures: int = 5
+    #: re-sends of one goal after the server was lost or restarted before it counts as failed
+    max_goal_resends: int = 3
 
     def __post_init__(self) -> None:
         check(self.progress_timeout > 0.0, "progress_timeout must be > 0")
@@ -42,12 +50,15 @@ class GoalTrackerConfig:
         check(self.blacklist_radius_m >= 0.0, "blacklist_radius_m must be >= 0")
         check(self.max_consecutive_failures >= 0,
               "max_consecutive_failures must be >= 0 (0 = never give up)")
+        check(self.max_goal_resends >= 0, "max_goal_resends must be >= 0")
 
 
 class GoalEvent(enum.Enum):
     NONE = "none"  #: no goal, or still on the way
     REACHED = "reached"
     FAILED = "failed"
+    SERVER_LOST = "server_lost"  #: the action server is gone; waiting for it
+    RESENT = "resent"  #: the server is back (or restarted): the goal was sent again
 
 
 _FAILED_STATES = (GoalState.ABORTED, GoalState.REJECTED, GoalState.LOST, GoalState.RECALLED,
@@ -71,6 +82,10 @@ class GoalTracker:
         self._best_distance = np.inf
         self._last_progress_s = 0.0
         self._blacklist_failures = True
+        self._lost_since_s: float | None = None  # when the server was found lost
+        self._resends = 0  # of the current goal
+        self.goals_resent = 0
+        self.server_losses = 0
 
     @property
     def active(self) -> bool:
@@ -90,6 +105,22 @@ class GoalTracker:
         self._best_distance = self._distance(robot_pose)
         self._last_progress_s = float(time_s)
         self._blacklist_failures = blacklist_on_failure
+        self._resends = 0
+        self._lost_since_s = None
+
+    @property
+    def server_lost(self) -> bool:
+        """The server was lost while a goal was active and is not back yet."""
+        return self._lost_since_s is not None
+
+    def _resend(self, robot_pose, time_s: float, why: str) -> tuple[GoalEvent, str]:
+        assert self.goal is not None
+        self.client.send(self.goal)
+        self._resends += 1
+        self.goals_resent += 1
+        self._best_distance = self._distance(robot_pose)
+        self._last_progress_s = float(time_s)
+        return GoalEvent.RESENT, why
 
     def cancel(self) -> None:
         """Cancel the current goal (not counted as a failure)."""
@@ -110,6 +141,7 @@ class GoalTracker:
         self.consecutive_failures += 1
         self.last_failure = reason
         self.goal = None
+        self._lost_since_s = None
         return GoalEvent.FAILED, reason
 
     def update(self, robot_pose, time_s: float) -> tuple[GoalEvent, str]:
@@ -121,7 +153,25 @@ class GoalTracker:
             self.goals_reached += 1
             self.consecutive_failures = 0
             self.goal = None
+            self._lost_since_s = None
             return GoalEvent.REACHED, "goal reached"
+        if not self.client.server_ready():
+            if self._lost_since_s is None:
+                self._lost_since_s = float(time_s)
+                self.server_losses += 1
+            return GoalEvent.SERVER_LOST, (
+                f"move_base server lost {time_s - self._lost_since_s:.0f} s ago (status silent "
+                f"or disconnected); waiting for it to come back")
+        can_resend = self._resends < self.config.max_goal_resends
+        if self._lost_since_s is not None:
+            away = time_s - self._lost_since_s
+            self._lost_since_s = None
+            if can_resend:
+                return self._resend(robot_pose, time_s,
+                                    f"move_base server is back after {away:.0f} s; goal re-sent")
+        if state == GoalState.LOST and can_resend:  # the server restarted between two updates
+            return self._resend(robot_pose, time_s, "move_base lost the goal (server restarted?); "
+                                                    "goal re-sent")
         if state in _FAILED_STATES:
             return self._fail(f"move_base reported {state.name}")
         d = self._distance(robot_pose)

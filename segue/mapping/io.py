@@ -6,7 +6,10 @@ stored cell its global lattice coordinates ``gx, gy`` (int32), ``weight`` and ``
 (float32), ``classes`` (int16), ``converged`` (uint8) and ``features`` (float16, N per cell),
 plus ``header`` (the JSON header as a string). The same header is written beside it as
 ``<stem>.json``: format and version, grid geometry (resolution, origin, size) and the lattice
-position of its cell (0, 0), feature dim, class count, extractor name, head name and checksum.
+position of its cell (0, 0), feature dim, class count, extractor name, head name and checksum,
+and the map's convergence-checkpoint state (``convergence_checkpoint``: the camera pose of the
+last convergence checkpoint and how many were taken; a map loaded from a checkpoint takes its
+next convergence checkpoint where the saved one would have).
 Loading checks the head's checksum and feature dim against the header and refuses a mismatch.
 
 The class map PNG is palette-indexed (mode "P"): index 0 = no feature (black), index k + 1 =
@@ -59,6 +62,7 @@ def header_of(smap: SemanticMap) -> dict:
         "convergence_ratio": smap.config.convergence_ratio,
         "convergence_test": smap.config.convergence_test,
         "num_cells": smap.num_observed_cells,
+        "convergence_checkpoint": convergence_state(smap),
     }
 
 
@@ -147,7 +151,37 @@ def load_semantic_map(path: str | Path, head: LinearHead,
                       geometry)
     except ValueError as exc:
         raise _fail(npz_path, str(exc)) from exc
+    _restore_convergence_state(smap, header.get("convergence_checkpoint"), npz_path)
     return smap
+
+
+def convergence_state(smap: SemanticMap) -> dict:
+    """The map-level convergence-checkpoint state: ``T_map_cam`` of the last convergence
+    checkpoint (row-major 4x4, None before the first frame) and ``num_checkpoints``."""
+    T = smap._checkpoint_pose
+    return {"T_map_cam": None if T is None else [float(v) for v in np.asarray(T).reshape(-1)],
+            "num_checkpoints": int(smap.num_checkpoints)}
+
+
+def _restore_convergence_state(smap: SemanticMap, state, path: Path) -> None:
+    if state is None:  # a file written before the state was saved
+        return
+    if not isinstance(state, dict):
+        raise _fail(path, "convergence_checkpoint must be an object")
+    T = state.get("T_map_cam")
+    if T is not None:
+        try:
+            T = np.asarray(T, dtype=np.float64).reshape(4, 4)
+        except (TypeError, ValueError) as exc:
+            raise _fail(path, f"convergence_checkpoint.T_map_cam is not a 4x4 matrix: {exc}"
+                        ) from exc
+        if not np.isfinite(T).all():
+            raise _fail(path, "convergence_checkpoint.T_map_cam holds NaN/Inf")
+        smap._checkpoint_pose = T
+    n = state.get("num_checkpoints", 0)
+    if not isinstance(n, int) or n < 0:
+        raise _fail(path, f"convergence_checkpoint.num_checkpoints must be an int >= 0, got {n!r}")
+    smap.num_checkpoints = n
 
 
 def save_class_png(class_map: np.ndarray, path: str | Path) -> Path:

@@ -16,14 +16,36 @@ last planning call, coloured by score), ``~goal`` (MarkerArray: the chosen goal)
 (nav_msgs/Path). Services ``~start``,
 ``~stop``, ``~pause``, ``~resume`` (std_srvs/Trigger). When exploration ends it asks the semantic
 mapper to save the map into ``output_dir`` and writes ``trajectory.csv``, ``trajectory.png`` and
-``exploration.json`` beside it; with ``shutdown_when_done`` the node then exits (a launch that
-marks it required ends).
+``exploration.json`` beside it (:mod:`segue.results`, the same writer and figure helpers as the
+evaluation); with ``shutdown_when_done`` the node then exits (a launch that marks it required
+ends).
+
+Faults (docs/ros_api.md, explorer):
+
+* A failing step never stops the step timer: it is logged and counted; after
+  ``max_step_failures`` failures in a row the exploration fails with the last error as reason.
+* ``scorer: service``: a failed ``score_poses`` call is retried with exponential backoff (1 s
+  doubling to ``score_service_retry_max_s``, wall time); meanwhile the in-process core scorer
+  answers (``scorer_fallback``), or, without it, the explorer waits and says so, and fails the
+  exploration after ``score_service_give_up_s``.
+* A semantic mapper that stops publishing (no ``score_grid`` for ``score_grid_timeout_s`` of ROS
+  time after the first) pauses the exploration with that reason; it resumes when a score grid
+  arrives again (unless paused through ``~pause``).
+* move_base lost while a goal is active (status silent for ``move_base_status_timeout_s`` wall
+  seconds, or disconnected): the goal is held and re-sent when the server is back.
+* Every ``checkpoint_period_s`` (ROS time; a clock that jumps back restarts the period) the node
+  writes ``checkpoint_path``: state, trajectory, goals, blacklist, counters, start pose, the active
+  goal and its actionlib id. A node restarted in the same launch (``resume_checkpoint``) takes
+  them up, cancels the previous instance's goal on move_base by id and re-sends it (adopts it).
+* On shutdown before the end (SIGINT, SIGTERM, a required node's death) it writes its results
+  with ``"interrupted": true`` (the map is written by the semantic mapper's own
+  ``save_on_shutdown``).
 """
 from __future__ import annotations
 
-import json
 import math
 import threading
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -41,9 +63,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 from segue.config import ConfigError, check
 from segue.grid import OccupancyGrid
 from segue.msg import ExplorationStatus, MapMetrics, ScoreGrid
+from segue.results import write_json, write_run_results
 from segue.ros.conversions import (
     SemanticGrids,
-    json_safe,
     map_metadata,
     occupancy_from_msg,
     pose2d_to_pose,
@@ -55,6 +77,10 @@ from segue.ros.navigation import ActionlibNavigationClient
 from segue.transforms import T_to_pose2d
 
 SCORERS = ("core", "service")
+RESUME_MODES = ("never", "same_run", "always")
+CHECKPOINT_FORMAT = "segue.explorer_checkpoint"
+#: explorer states in which a silent semantic mapper pauses the exploration
+_ACTIVE_STATES = ("waiting", "planning", "navigating", "returning")
 #: strategies with a camera view model (SegueConfig.view)
 _VIEW_METHODS = ("segue-us", "segue-is", "noscore-us", "noscore-is")
 #: which strategy parameter ``samples`` sets
@@ -101,6 +127,25 @@ class ExplorerNodeConfig:
     save_map_service: str = "semantic_mapper/save_map"
     save_map_timeout_s: float = 30.0  #: wall time to wait for the semantic mapper's service [s]
     shutdown_when_done: bool = False  #: exit the node once done (and results are written)
+    #: failed steps in a row (exceptions other than a score_poses outage) before the exploration
+    #: fails with the last error as its reason
+    max_step_failures: int = 5
+    #: scorer service: answer with the in-process core scorer while score_poses is down
+    scorer_fallback: bool = True
+    score_service_retry_max_s: float = 30.0  #: longest wait between score_poses retries [s, wall]
+    #: scorer service without fallback: fail the exploration after score_poses has been down
+    #: this long [s, wall]
+    score_service_give_up_s: float = 120.0
+    #: pause while no score grid arrived for this long (after the first) [s, ROS time]; 0 = off
+    score_grid_timeout_s: float = 15.0
+    #: move_base counts as lost when its status is older than this [s, wall]; 0 = connections only
+    move_base_status_timeout_s: float = 3.0
+    #: write the explorer checkpoint this often [s, ROS time]; 0 = off
+    checkpoint_period_s: float = 5.0
+    checkpoint_path: str = "segue_explorer_checkpoint.json"  #: relative: under ROS_HOME
+    #: take up the checkpoint at start: "same_run" (written in this launch, its /run_id: a
+    #: respawned explorer), "always", "never"
+    resume_checkpoint: str = "same_run"
 
     def __post_init__(self) -> None:
         check(self.scorer in SCORERS, f"scorer must be one of {list(SCORERS)}")
@@ -108,6 +153,15 @@ class ExplorerNodeConfig:
         check(self.step_period_s > 0, "step_period_s must be > 0")
         check(self.max_duration_s >= 0, "max_duration_s must be >= 0")
         check(self.save_map_timeout_s >= 0, "save_map_timeout_s must be >= 0")
+        check(self.max_step_failures >= 1, "max_step_failures must be >= 1")
+        check(self.score_service_retry_max_s >= 1.0, "score_service_retry_max_s must be >= 1")
+        check(self.score_service_give_up_s > 0, "score_service_give_up_s must be > 0")
+        check(self.score_grid_timeout_s >= 0, "score_grid_timeout_s must be >= 0 (0 = off)")
+        check(self.move_base_status_timeout_s >= 0, "move_base_status_timeout_s must be >= 0")
+        check(self.checkpoint_period_s >= 0, "checkpoint_period_s must be >= 0 (0 = off)")
+        check(self.resume_checkpoint in RESUME_MODES,
+              f"resume_checkpoint must be one of {list(RESUME_MODES)}")
+        check(bool(self.checkpoint_path), "checkpoint_path must not be empty")
         check(bool(self.map_frame) and bool(self.base_frame), "frames must not be empty")
         for name in ("strategies", "explorer", "view"):
             check(isinstance(getattr(self, name), dict), f"{name} must be a mapping")
@@ -233,6 +287,83 @@ class ServiceScorer:
                           dtype=bool)
 
 
+class ScorerUnavailable(RuntimeError):
+    """score_poses is down and no fallback scorer answers."""
+
+
+#: what a failed score_poses call raises (ROSException covers "unavailable" and shutdown;
+#: ValueError a response of the wrong length)
+_SERVICE_ERRORS = (rospy.ServiceException, rospy.ROSException, OSError, ValueError)
+
+
+class ResilientScorer:
+    """The ``score_poses`` service scorer, retried with exponential backoff.
+
+    A failed call is logged and counted; the next try waits ``retry_min_s`` doubling up to
+    ``retry_max_s`` (``clock``: wall seconds). Until then (and for the failed call itself) the
+    fallback scorer, built on first use by ``fallback_factory()``, answers; without a factory
+    :class:`ScorerUnavailable` says why and when the next try is.
+    """
+
+    def __init__(self, primary, fallback_factory=None, retry_min_s: float = 1.0,
+                 retry_max_s: float = 30.0, clock=time.monotonic) -> None:
+        self.primary = primary
+        self._fallback_factory = fallback_factory
+        self._fallback = None
+        self.retry_min_s = float(retry_min_s)
+        self.retry_max_s = float(retry_max_s)
+        self.clock = clock
+        self.failures = 0  #: failed calls in a row
+        self.total_failures = 0
+        self.fallback_calls = 0
+        self.down_since: float | None = None  #: clock time of the first failure in a row
+        self.retry_at = -math.inf
+        self.last_error = ""
+
+    def _call(self, method: str, *args):
+        now = self.clock()
+        if now >= self.retry_at:
+            try:
+                result = getattr(self.primary, method)(*args)
+            except _SERVICE_ERRORS as exc:
+                self.failures += 1
+                self.total_failures += 1
+                if self.down_since is None:
+                    self.down_since = now
+                delay = min(self.retry_min_s * 2.0 ** (self.failures - 1), self.retry_max_s)
+                self.retry_at = now + delay
+                self.last_error = str(exc) or type(exc).__name__
+                rospy.logwarn(f"explorer: score_poses failed ({self.failures} in a row: "
+                              f"{self.last_error}); next try in {delay:.0f} s"
+                              + ("; the in-process scorer answers meanwhile"
+                                 if self._fallback_factory is not None else ""))
+            else:
+                if self.failures:
+                    rospy.loginfo(f"explorer: score_poses answers again after {self.failures} "
+                                  "failed calls")
+                self.failures = 0
+                self.down_since = None
+                self.retry_at = -math.inf
+                return result
+        if self._fallback_factory is None:
+            raise ScorerUnavailable(
+                f"score_poses unavailable for {now - (self.down_since or now):.0f} s "
+                f"({self.last_error}); next try in {max(self.retry_at - now, 0.0):.0f} s")
+        if self._fallback is None:
+            self._fallback = self._fallback_factory()
+        self.fallback_calls += 1
+        return getattr(self._fallback, method)(*args)
+
+    def score(self, occupancy, score_grid, converged, poses):
+        return self._call("score", occupancy, score_grid, converged, poses)
+
+    def score_headings(self, occupancy, score_grid, converged, positions, yaws):
+        return self._call("score_headings", occupancy, score_grid, converged, positions, yaws)
+
+    def view_mask(self, occupancy, pose):
+        return self.primary.view_mask(occupancy, pose)
+
+
 def _score_colour(s: float) -> ColorRGBA:
     """Blue (0) -> green -> red (1)."""
     s = float(np.clip(s, 0.0, 1.0))
@@ -243,24 +374,37 @@ def _score_colour(s: float) -> ColorRGBA:
 class ExplorerNode:
     """See the module docstring."""
 
-    def __init__(self, config: ExplorerNodeConfig) -> None:
+    def __init__(self, config: ExplorerNodeConfig, client=None, run_id: str | None = None,
+                 service_scorer_factory=None) -> None:
+        """``client`` (a NavigationClient), ``run_id`` (default: the launch's ``/run_id``) and
+        ``service_scorer_factory(service, view)`` may be given (tests); else they are built."""
         from segue.config import from_dict
         from segue.exploration import Explorer, make_strategy
         from segue.exploration.scores import core_scorer_factory
 
         self.config = c = config
+        self.run_id = run_id if run_id is not None else str(rospy.get_param("/run_id", ""))
         self._lock = threading.RLock()
         self.recorder: RecordingScorer | None = None
+        self.service_scorer: ResilientScorer | None = None
+        make_service = service_scorer_factory or ServiceScorer
 
         def factory(view, min_visible_cells, num_threads):
-            inner = (ServiceScorer(c.score_poses_service, view) if c.scorer == "service"
-                     else core_scorer_factory(view, min_visible_cells, num_threads))
+            if c.scorer == "service":
+                fallback = ((lambda: core_scorer_factory(view, min_visible_cells, num_threads))
+                            if c.scorer_fallback else None)
+                inner = self.service_scorer = ResilientScorer(
+                    make_service(c.score_poses_service, view), fallback,
+                    retry_max_s=c.score_service_retry_max_s)
+            else:
+                inner = core_scorer_factory(view, min_visible_cells, num_threads)
             self.recorder = RecordingScorer(inner, min_visible_cells)
             return self.recorder
 
         self.strategy = make_strategy(c.method, c.strategy_params(), seed=c.seed,
                                       scorer_factory=factory)
-        self.client = ActionlibNavigationClient(c.action_ns, c.map_frame)
+        self.client = client if client is not None else ActionlibNavigationClient(
+            c.action_ns, c.map_frame, status_timeout_s=c.move_base_status_timeout_s)
         explorer_config = from_dict(_explorer_config_type(), c.explorer, where="explorer")
         self.explorer = Explorer(self.strategy, self.client, explorer_config,
                                  on_status=self._on_status)
@@ -277,6 +421,19 @@ class ExplorerNode:
         self.finished_written = False
         self.results_dir: Path | None = None
         self._stamp = rospy.Time(0)
+        # faults
+        self.step_failures = 0  #: failed steps in a row
+        self.step_errors = 0  #: failed steps in all
+        self.last_step_error = ""
+        self._score_rx_s: float | None = None  # ROS time the last score grid arrived
+        self.mapper_stale = ""  #: why the exploration is paused for the mapper ("" = it is not)
+        self._auto_paused = False
+        self.mapper_stale_pauses = 0
+        self._last_checkpoint_s: float | None = None
+        self.checkpoints_written = 0
+        self.resumed_from: Path | None = None
+        self._adopt: tuple | None = None  # (Goal or None, action goal id, state) to take over
+        self.interrupted = False
 
         self._status_pub = rospy.Publisher("~status", ExplorationStatus, queue_size=20,
                                            latch=True)
@@ -292,8 +449,10 @@ class ExplorerNode:
         rospy.Subscriber("semantic_mapper/metrics", MapMetrics, self._on_metrics, queue_size=5)
         self._services = [rospy.Service(f"~{name}", Trigger, getattr(self, f"_srv_{name}"))
                           for name in ("start", "stop", "pause", "resume")]
+        restored = c.resume_checkpoint != "never" and self._resume()
         self._timer = rospy.Timer(rospy.Duration(c.step_period_s), self._on_timer)
-        if c.autostart:
+        rospy.on_shutdown(self._on_shutdown)
+        if c.autostart and not restored:
             self.explorer.start()
         rospy.loginfo("explorer: method %s (seed %d), scorer %s, move_base action '%s'%s",
                       c.method, c.seed, c.scorer, c.action_ns,
@@ -305,6 +464,10 @@ class ExplorerNode:
 
     def _on_score(self, msg) -> None:
         self._score_msg = msg
+        try:
+            self._score_rx_s = rospy.Time.now().to_sec()
+        except rospy.ROSException:  # time not initialised (never in a running node)
+            self._score_rx_s = None
 
     def _on_metrics(self, msg: MapMetrics) -> None:
         self.metrics = msg
@@ -351,12 +514,83 @@ class ExplorerNode:
 
     # -- the loop -----------------------------------------------------------------------------
     def _on_timer(self, _event) -> None:
+        """The step timer's callback: nothing raised here may end rospy's Timer thread (it
+        would never fire again while the process and ``~status`` live on)."""
         with self._lock:
             try:
                 self._step()
-            except Exception as exc:  # a failing step must not kill the timer thread silently
-                rospy.logerr(f"explorer: step failed: {exc!r}")
-                raise
+                self.step_failures = 0
+            except ScorerUnavailable as exc:
+                self._scorer_unavailable(exc)
+            except Exception as exc:
+                self._step_failed(exc)
+
+    def _step_failed(self, exc: Exception) -> None:
+        import traceback
+
+        self.step_failures += 1
+        self.step_errors += 1
+        self.last_step_error = repr(exc)
+        n, limit = self.step_failures, self.config.max_step_failures
+        rospy.logerr(f"explorer: step failed ({n} in a row, the exploration fails at {limit}): "
+                     f"{exc!r}\n{traceback.format_exc(limit=4)}")
+        if n >= limit:
+            self._fail_now(f"{n} explorer steps failed in a row (last: {exc!r})")
+
+    def _scorer_unavailable(self, exc: ScorerUnavailable) -> None:
+        sc = self.service_scorer
+        down = 0.0 if sc is None or sc.down_since is None else sc.clock() - sc.down_since
+        if down >= self.config.score_service_give_up_s:
+            self._fail_now(f"the pose scorer service is unavailable: {exc}")
+        else:
+            rospy.logwarn_throttle(5.0, f"explorer: waiting for the pose scorer: {exc}")
+
+    def _fail_now(self, reason: str) -> None:
+        """Fail the exploration with ``reason`` and write the results; never raises."""
+        try:
+            self.explorer.fail(reason)
+        except Exception as exc:  # cancelling the goal may fail too (move_base gone)
+            rospy.logerr(f"explorer: failing the exploration: {exc!r}")
+            self.explorer.state = type(self.explorer.state)("failed")
+            self.explorer.reason = reason
+        try:
+            self._finish()
+        except Exception as exc:
+            rospy.logerr(f"explorer: finishing failed: {exc!r}")
+
+    def _mapper_silence(self, now_s: float) -> str:
+        """Why the semantic mapper counts as stopped ("" while it publishes)."""
+        timeout = self.config.score_grid_timeout_s
+        rx = self._score_rx_s
+        if timeout <= 0 or rx is None:
+            return ""
+        if now_s < rx:  # the clock jumped back: count from now
+            self._score_rx_s = now_s
+            return ""
+        if now_s - rx <= timeout:
+            return ""
+        return (f"the semantic mapper stopped publishing: no score grid for {now_s - rx:.0f} s "
+                f"(score_grid_timeout_s {timeout:g} s); paused until it publishes again")
+
+    def _watch_mapper(self, now_s: float) -> bool:
+        """Pause while the mapper is silent, resume when it is back. True while paused for it."""
+        e = self.explorer
+        why = self._mapper_silence(now_s)
+        if why:
+            if e.state.value in _ACTIVE_STATES:
+                e.pause(why)
+                self._auto_paused = True
+                self.mapper_stale_pauses += 1
+            elif self._auto_paused and e.state.value == "paused":
+                e.reason = why
+            self.mapper_stale = why if self._auto_paused else ""
+            return self._auto_paused
+        self.mapper_stale = ""
+        if self._auto_paused:
+            self._auto_paused = False
+            if e.state.value == "paused":
+                e.resume("the semantic mapper publishes again; resumed")
+        return False
 
     def _step(self) -> None:
         c = self.config
@@ -380,7 +614,11 @@ class ExplorerNode:
         if (c.max_duration_s > 0 and self.start_time_s is not None
                 and obs.time_s - self.start_time_s >= c.max_duration_s):
             self.explorer.stop(f"time limit of {c.max_duration_s:g} s reached")
+        elif self._watch_mapper(obs.time_s):
+            rospy.logwarn_throttle(10.0, f"explorer: {self.mapper_stale}")
+            self.explorer.step(obs)  # paused: only records progress
         else:
+            self._take_over(obs)
             if self.recorder is not None:
                 self.recorder.clear()
             goal_before = self.explorer.goal
@@ -388,6 +626,7 @@ class ExplorerNode:
             if self.explorer.goal is not None and self.explorer.goal is not goal_before:
                 self._on_new_goal(obs)
         self._publish_trajectory()
+        self._maybe_checkpoint(obs.time_s)
         if self.explorer.finished:
             self._finish()
 
@@ -512,6 +751,21 @@ class ExplorerNode:
             "goals": [{"x": x, "y": y, "yaw": yaw, "score": s} for x, y, yaw, s in self.goals],
             "coverage_history": [{"time_s": a, "coverage": b, "average_entropy_nats": c}
                                  for a, b, c in self.coverage_history],
+            "interrupted": self.interrupted,
+            "faults": self.fault_counts(),
+        }
+
+    def fault_counts(self) -> dict:
+        """What went wrong on the way, and how often."""
+        t = self.explorer.tracker
+        sc = self.service_scorer
+        return {
+            "step_errors": self.step_errors, "last_step_error": self.last_step_error,
+            "score_service_failures": sc.total_failures if sc is not None else 0,
+            "score_fallback_calls": sc.fallback_calls if sc is not None else 0,
+            "move_base_lost": t.server_losses, "goals_resent": t.goals_resent,
+            "mapper_stale_pauses": self.mapper_stale_pauses,
+            "resumed_from_checkpoint": str(self.resumed_from) if self.resumed_from else None,
         }
 
     def _finish(self) -> None:
@@ -523,6 +777,7 @@ class ExplorerNode:
         rospy.loginfo("explorer: %s (%s); %d goals sent, %d reached, %d failed, %.1f m driven",
                       e.state.value, e.reason, e.tracker.goals_sent, e.tracker.goals_reached,
                       e.tracker.goals_failed, e.path_length_m)
+        self._write_checkpoint()
         if c.output_dir:
             try:
                 self.results_dir = self.write_results(c.output_dir)
@@ -532,67 +787,196 @@ class ExplorerNode:
         if c.shutdown_when_done:
             rospy.signal_shutdown("exploration finished")
 
-    def write_results(self, output_dir: str) -> Path:
-        """Save the semantic map (through the mapper's service), the trajectory and the summary."""
+    def write_results(self, output_dir: str, save_map: bool = True) -> Path:
+        """Save the semantic map (through the mapper's service, unless ``save_map`` is false),
+        the trajectory and the summary (:func:`segue.results.write_run_results`)."""
         from segue.ros.semantic_mapper_node import resolve_dir
         from segue.srv import SaveMap
 
         d = resolve_dir(output_dir)
         d.mkdir(parents=True, exist_ok=True)
         summary = self.summary()
-        try:
-            rospy.wait_for_service(self.config.save_map_service,
-                                   timeout=self.config.save_map_timeout_s)
-            res = rospy.ServiceProxy(self.config.save_map_service, SaveMap)(str(d))
-            summary["map_files"] = list(res.files)
-            if not res.success:
-                rospy.logwarn(f"explorer: the semantic mapper did not save: {res.message}")
-        except (rospy.ROSException, rospy.ServiceException) as exc:
-            rospy.logwarn(f"explorer: no map saved: {exc}")
-            summary["map_files"] = []
-        traj = np.array(self.trajectory, dtype=np.float64).reshape(-1, 4)
-        np.savetxt(d / "trajectory.csv", traj, delimiter=",", header="time_s,x_m,y_m,yaw_rad",
-                   comments="", fmt="%.4f")
-        self._plot(d / "trajectory.png", traj)
-        (d / "exploration.json").write_text(json.dumps(json_safe(summary), indent=2) + "\n")
+        summary["map_files"] = []
+        if save_map:
+            try:
+                rospy.wait_for_service(self.config.save_map_service,
+                                       timeout=self.config.save_map_timeout_s)
+                res = rospy.ServiceProxy(self.config.save_map_service, SaveMap)(str(d))
+                summary["map_files"] = list(res.files)
+                if not res.success:
+                    rospy.logwarn(f"explorer: the semantic mapper did not save: {res.message}")
+            except (rospy.ROSException, rospy.ServiceException) as exc:
+                rospy.logwarn(f"explorer: no map saved: {exc}")
+        cov = self.metrics.coverage if self.metrics is not None else float("nan")
+        title = (f"{self.config.method}: {len(self.goals)} goals, "
+                 f"{self.explorer.path_length_m:.1f} m, coverage {cov:.2f}")
+        write_run_results(d, summary, self.trajectory, self._occupancy,
+                          [g[:2] for g in self.goals], title)
         return d
 
-    def _plot(self, path: Path, traj: np.ndarray) -> None:
-        import matplotlib
+    # -- the node's own checkpoint -----------------------------------------------------------
+    def checkpoint_state(self) -> dict:
+        """Everything a restarted explorer takes up (see the module docstring)."""
+        e = self.explorer
+        t = e.tracker
+        g = e.goal
+        sp = e.start_pose
+        goal_id = getattr(self.client, "goal_id", "")
+        return {
+            "format": CHECKPOINT_FORMAT, "version": 1, "run_id": self.run_id,
+            "method": self.config.method, "seed": self.config.seed,
+            "time_s": self.trajectory[-1][0] if self.trajectory else None,
+            "state": e.state.value, "reason": e.reason, "done_reason": e.done_reason,
+            "start_pose": None if sp is None else [sp.x, sp.y, sp.yaw],
+            "start_time_s": self.start_time_s, "path_length_m": e.path_length_m,
+            "goals_sent": t.goals_sent, "goals_reached": t.goals_reached,
+            "goals_failed": t.goals_failed, "consecutive_failures": t.consecutive_failures,
+            "last_failure": t.last_failure,
+            "blacklist": [list(b) for b in t.blacklist.entries],
+            "goal": (None if g is None else
+                     {"x": g.pose.x, "y": g.pose.y, "yaw": g.pose.yaw, "score": g.score}),
+            "action_goal_id": goal_id if t.active else "",
+            "planning_times_s": list(e.planning_times_s),
+            "trajectory": [list(r) for r in self.trajectory],
+            "goals": [list(r) for r in self.goals],
+            "coverage_history": [list(r) for r in self.coverage_history],
+        }
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+    def _checkpoint_file(self) -> Path:
+        from segue.ros.semantic_mapper_node import resolve_dir
 
-        fig, ax = plt.subplots(figsize=(8, 6), dpi=120)
-        occ = self._occupancy
-        if occ is not None and occ.geometry.size:
-            img = np.full(occ.geometry.shape, 0.75)
-            img[occ.free_mask()] = 1.0
-            img[occ.occupied_mask()] = 0.0
-            x0, x1, y0, y1 = occ.geometry.extent_m
-            ax.imshow(img, origin="lower", extent=(x0, x1, y0, y1), cmap="gray", vmin=0, vmax=1)
-            rows, cols = np.nonzero(occ.known_mask())
-            if len(rows):  # frame the known part of the map, with a margin
-                g, pad = occ.geometry, 0.5
-                xs, ys = g.cell_center(cols, rows)
-                ax.set_xlim(xs.min() - pad, xs.max() + pad)
-                ax.set_ylim(ys.min() - pad, ys.max() + pad)
-        if len(traj):
-            ax.plot(traj[:, 1], traj[:, 2], "-", color="tab:blue", lw=1.5, label="trajectory")
-            ax.plot(traj[0, 1], traj[0, 2], "o", color="tab:green", label="start")
-        if self.goals:
-            g = np.array(self.goals)
-            ax.plot(g[:, 0], g[:, 1], "x", color="tab:red", label="goals")
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [m]")
-        ax.set_ylabel("y [m]")
-        cov = self.metrics.coverage if self.metrics is not None else float("nan")
-        ax.set_title(f"{self.config.method}: {len(self.goals)} goals, "
-                     f"{self.explorer.path_length_m:.1f} m, coverage {cov:.2f}")
-        ax.legend(loc="best", fontsize=8)
-        fig.tight_layout()
-        fig.savefig(path)
-        plt.close(fig)
+        return resolve_dir(self.config.checkpoint_path)
+
+    def _write_checkpoint(self) -> bool:
+        if self.config.checkpoint_period_s <= 0 or self.explorer.state.value == "idle":
+            return False
+        try:
+            write_json(self._checkpoint_file(), self.checkpoint_state())
+        except (OSError, TypeError, ValueError) as exc:
+            rospy.logwarn_throttle(30.0, f"explorer: checkpoint failed: {exc}")
+            return False
+        self.checkpoints_written += 1
+        return True
+
+    def _maybe_checkpoint(self, now_s: float) -> None:
+        period = self.config.checkpoint_period_s
+        last = self._last_checkpoint_s
+        if period <= 0:
+            return
+        if last is not None and last <= now_s < last + period:
+            return
+        # first, due, or the clock jumped back (a bag loop, a sim restart): write now
+        self._last_checkpoint_s = now_s
+        self._write_checkpoint()
+
+    def _resume(self) -> bool:
+        """Take up the checkpoint if ``resume_checkpoint`` allows it; True when it did."""
+        import json
+
+        from segue.exploration.explorer import ExplorerState
+        from segue.exploration.types import Goal
+        from segue.navigation import Pose2D
+
+        c = self.config
+        path = self._checkpoint_file()
+        if not path.is_file():
+            return False
+        try:
+            d = json.loads(path.read_text())
+            if not isinstance(d, dict) or d.get("format") != CHECKPOINT_FORMAT:
+                raise ValueError(f"not a {CHECKPOINT_FORMAT} file")
+        except (OSError, ValueError) as exc:
+            rospy.logwarn(f"explorer: checkpoint {path} ignored: {exc}")
+            return False
+        if c.resume_checkpoint == "same_run" and (not self.run_id
+                                                  or d.get("run_id") != self.run_id):
+            rospy.loginfo("explorer: checkpoint %s is from another run; starting afresh", path)
+            return False
+        if d.get("method") != c.method:
+            rospy.logwarn(f"explorer: checkpoint {path} ignored: it is of method "
+                          f"{d.get('method')!r}, this node runs {c.method!r}")
+            return False
+        e = self.explorer
+        t = e.tracker
+        try:
+            self.trajectory = [tuple(float(v) for v in r) for r in d["trajectory"]]
+            self.goals = [tuple(float(v) for v in r) for r in d["goals"]]
+            self.coverage_history = [tuple(float(v) if v is not None else float("nan")
+                                           for v in r) for r in d["coverage_history"]]
+            self.start_time_s = d.get("start_time_s")
+            sp = d.get("start_pose")
+            e.start_pose = None if sp is None else Pose2D(*(float(v) for v in sp))
+            e.path_length_m = float(d.get("path_length_m") or 0.0)
+            e.planning_times_s = [float(v) for v in d.get("planning_times_s", [])]
+            e.done_reason = str(d.get("done_reason", ""))
+            for name in ("goals_sent", "goals_reached", "goals_failed", "consecutive_failures"):
+                setattr(t, name, int(d.get(name, 0)))
+            t.last_failure = str(d.get("last_failure", ""))
+            for x, y, r in d.get("blacklist", []):
+                t.blacklist.add(float(x), float(y), float(r))
+            g = d.get("goal")
+            goal = None if g is None else Goal(Pose2D(float(g["x"]), float(g["y"]),
+                                                      float(g["yaw"])),
+                                               float(g["score"] if g["score"] is not None
+                                                     else "nan"))
+            state = ExplorerState(d["state"])
+        except (KeyError, TypeError, ValueError) as exc:
+            rospy.logwarn(f"explorer: checkpoint {path} ignored: malformed ({exc!r})")
+            return False
+        self.resumed_from = path
+        reason = (f"restarted from the checkpoint {path.name} (state {state.value}, "
+                  f"{t.goals_sent} goals sent, {len(t.blacklist)} blacklisted)")
+        if state.finished:
+            e.state, e.reason = state, str(d.get("reason", ""))
+        elif state != ExplorerState.IDLE:
+            e.start()
+            self._adopt = (goal if state == ExplorerState.NAVIGATING else None,
+                           str(d.get("action_goal_id", "")), state)
+            if state == ExplorerState.PAUSED:
+                e.pause(f"{reason}; it was paused")
+        rospy.logwarn(f"explorer: {reason}")
+        return True
+
+    def _take_over(self, obs) -> None:
+        """Once move_base is up after a restart: cancel the previous instance's goal by its id,
+        and re-send it if the explorer was driving to it (and it is not blacklisted since)."""
+        if self._adopt is None or not self.client.server_ready():
+            return
+        goal, goal_id, _state = self._adopt
+        self._adopt = None
+        cancel = getattr(self.client, "cancel_goal_id", None)
+        if goal_id and cancel is not None:
+            cancel(goal_id)
+        e = self.explorer
+        if goal is None or e.state.value != "waiting":
+            return
+        if e.tracker.blacklist.contains(np.array([[goal.pose.x, goal.pose.y]]))[0]:
+            return
+        p = goal.pose
+        e.adopt(goal, obs.robot_pose, obs.time_s,
+                f"restarted: adopted the goal ({p.x:.2f}, {p.y:.2f}, {p.yaw:.2f}) that was "
+                "active on move_base")
+
+    def _on_shutdown(self) -> None:
+        """rospy's shutdown hook (SIGINT, SIGTERM, roslaunch ending a required node): write the
+        checkpoint and, if the exploration did not finish, the results marked interrupted."""
+        if not self._lock.acquire(timeout=20.0):
+            print("explorer: a step is still running; results not written at shutdown",
+                  flush=True)
+            return
+        try:
+            if self.finished_written or self.explorer.state.value == "idle":
+                return
+            self.interrupted = True
+            self._write_checkpoint()
+            if self.config.output_dir:
+                self.results_dir = self.write_results(self.config.output_dir, save_map=False)
+                print(f"explorer: interrupted ({self.explorer.state.value}); results written to "
+                      f"{self.results_dir}", flush=True)
+        except Exception as exc:
+            print(f"explorer: writing results at shutdown failed: {exc!r}", flush=True)
+        finally:
+            self._lock.release()
 
     # -- lifecycle services -------------------------------------------------------------------
     def _srv_start(self, _req) -> TriggerResponse:

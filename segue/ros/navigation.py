@@ -4,12 +4,19 @@
 :meth:`server_ready` answers at once whether the action server is connected (the check that
 ``actionlib``'s ``wait_for_server`` loops on, done once), so a node can keep spinning, mapping and
 publishing status while it waits (STYLE.md #9: no constructor blocking on ``waitForServer``).
+
+A server that dies is noticed within ``status_timeout_s`` (wall time): :meth:`server_ready` turns
+false as soon as its connections drop or its status topic (5-20 Hz from move_base) falls silent;
+the goal tracker then holds the goal and re-sends it when the server is back.
 """
 from __future__ import annotations
+
+import time
 
 import actionlib
 import rospy
 from actionlib import CommState
+from actionlib_msgs.msg import GoalID, GoalStatusArray
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 
 from segue.navigation import GoalState, Pose2D
@@ -19,20 +26,36 @@ from segue.ros.conversions import pose2d_to_pose
 class ActionlibNavigationClient:
     """``NavigationClient`` of a ``move_base_msgs/MoveBaseAction`` server (``move_base``)."""
 
-    def __init__(self, action_ns: str = "move_base", frame_id: str = "map") -> None:
+    def __init__(self, action_ns: str = "move_base", frame_id: str = "map",
+                 status_timeout_s: float = 2.0) -> None:
         self.action_ns = action_ns
         self.frame_id = frame_id
+        self.status_timeout_s = float(status_timeout_s)
         # the plain ActionClient: one handle per goal, so updates of a goal replaced by a newer one
         # are ignored quietly (SimpleActionClient logs an error for each of them)
         self._client = actionlib.ActionClient(action_ns, MoveBaseAction)
         self._gh = None
         self.goals_sent = 0
+        self._status_wall_s: float | None = None  # time.monotonic() of the last status message
+        self._status_sub = rospy.Subscriber(rospy.remap_name(action_ns) + "/status",
+                                            GoalStatusArray, self._on_status, queue_size=1)
+
+    def _on_status(self, _msg) -> None:
+        self._status_wall_s = time.monotonic()
+
+    def status_age_s(self) -> float:
+        """Wall seconds since the last status message (inf before any)."""
+        t = self._status_wall_s
+        return float("inf") if t is None else time.monotonic() - t
 
     def server_ready(self) -> bool:
-        """True once the server's status arrived and goal/cancel/result/feedback are connected."""
+        """True once the server's status arrived and goal/cancel/result/feedback are connected,
+        and only while its status keeps coming (at most ``status_timeout_s`` old)."""
         ac = self._client
         status = ac.last_status_msg
         if status is None:
+            return False
+        if self.status_timeout_s > 0 and self.status_age_s() > self.status_timeout_s:
             return False
         try:
             server = status._connection_header["callerid"]
@@ -74,3 +97,19 @@ class ActionlibNavigationClient:
     def cancel(self) -> None:
         if self._gh is not None and not self.state().is_terminal:
             self._gh.cancel()
+
+    @property
+    def goal_id(self) -> str:
+        """The actionlib goal id of the last goal sent ("" before any)."""
+        gh = self._gh
+        if gh is None:
+            return ""
+        try:
+            return str(gh.comm_state_machine.action_goal.goal_id.id)
+        except AttributeError:
+            return ""
+
+    def cancel_goal_id(self, goal_id: str) -> None:
+        """Cancel a goal by its id (one another client instance sent, e.g. before a restart)."""
+        if goal_id:
+            self._client.pub_cancel.publish(GoalID(stamp=rospy.Time(0), id=goal_id))

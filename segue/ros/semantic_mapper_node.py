@@ -20,7 +20,14 @@ The callback queue is never blocked: the synchroniser's callback only stores the
 worker thread processes one set at a time, and a set that arrives while the worker is busy
 replaces the waiting one (counted as dropped). Services ``~save_map`` (segue/SaveMap) and
 ``~load_map`` (segue/LoadMap); a periodic checkpoint (``checkpoint_period_s``) and a save on
-shutdown (``save_on_shutdown``) write the same files.
+shutdown (``save_on_shutdown``, on SIGINT and SIGTERM alike) write the same files.
+
+Faults: the worker thread survives every exception (counted in ``failed_by`` under
+``error: <type>`` and logged). A clock that jumps back (a bag loop, a sim restart) restarts the
+checkpoint and publish periods instead of silencing them until the old time comes round again. A
+checkpoint carries ``checkpoint.json`` (the launch's ``/run_id``, the stamp and the counters); a
+mapper restarted in the same launch (respawn) resumes from it (``resume_checkpoint``), losing at
+most one checkpoint period of fusion.
 """
 from __future__ import annotations
 
@@ -66,8 +73,11 @@ from segue.transforms import invert
 
 EXTRACTOR_NAMES = ("simulated", "dinov2")
 PROJECTION_SOURCES = ("lidar", "depth")
+RESUME_MODES = ("never", "same_run", "always")
 #: file stem of a saved map inside its directory
 MAP_STEM = "semantic_map"
+#: the checkpoint's own record (run id, stamp, counters) beside the map files
+CHECKPOINT_META = "checkpoint.json"
 
 
 @dataclass(frozen=True)
@@ -90,6 +100,9 @@ class SemanticMapperNodeConfig:
     publish_period_s: float = 0.0  #: at most one score grid per period (stamp time) [s]; 0 = all
     checkpoint_period_s: float = 0.0  #: save a checkpoint this often (stamp time) [s]; 0 = off
     checkpoint_dir: str = "segue_checkpoint"  #: relative paths are under ROS_HOME
+    #: start from the checkpoint in ``checkpoint_dir`` (when ``load_map`` is empty): "same_run"
+    #: only if it was written in this launch (its /run_id: a respawned mapper), "always", "never"
+    resume_checkpoint: str = "same_run"
     save_on_shutdown: str = ""  #: directory the map is written to on shutdown; "" = none
     load_map: str = ""  #: a saved map to start from (its .npz or directory); "" = empty map
     stats_period_s: float = 30.0  #: wall time between progress lines in the log [s]
@@ -106,6 +119,8 @@ class SemanticMapperNodeConfig:
         check(self.tf_cache_s > 0, "tf_cache_s must be > 0")
         check(self.publish_period_s >= 0, "publish_period_s must be >= 0")
         check(self.checkpoint_period_s >= 0, "checkpoint_period_s must be >= 0")
+        check(self.resume_checkpoint in RESUME_MODES,
+              f"resume_checkpoint must be one of {list(RESUME_MODES)}")
         check(self.stats_period_s > 0, "stats_period_s must be > 0")
         for name in ("simulated", "dinov2"):
             check(isinstance(getattr(self, name), dict), f"{name} must be a mapping")
@@ -155,8 +170,11 @@ class _Counters:
 class SemanticMapperNode:
     """See the module docstring. ``extractor`` may be given (tests); else it is built."""
 
-    def __init__(self, config: SemanticMapperNodeConfig, extractor=None) -> None:
+    def __init__(self, config: SemanticMapperNodeConfig, extractor=None, run_id: str | None = None
+                 ) -> None:
         self.config = c = config
+        #: the launch's id (roslaunch sets /run_id); checkpoints carry it
+        self.run_id = run_id if run_id is not None else str(rospy.get_param("/run_id", ""))
         self.extractor = extractor if extractor is not None else build_extractor(c)
         self.head = self.extractor.head
         self.smap: SemanticMap | None = None
@@ -168,6 +186,9 @@ class SemanticMapperNode:
         self._stop = False
         self._last_publish_s = -np.inf
         self._last_checkpoint_s: float | None = None
+        self._checkpoint_busy = threading.Lock()  # one checkpoint write at a time
+        self.checkpoints_written = 0
+        self.resumed_from: Path | None = None
         self._last_stats = time.monotonic()
         self._occ_msg = None
 
@@ -201,7 +222,9 @@ class SemanticMapperNode:
         self._load_srv = rospy.Service("~load_map", LoadMap, self._on_load)
         if c.load_map:
             self._load(c.load_map)
-        if c.save_on_shutdown:
+        elif c.resume_checkpoint != "never":
+            self._resume()
+        if c.save_on_shutdown or c.checkpoint_period_s > 0:
             rospy.on_shutdown(self._save_at_shutdown)
         self._worker = threading.Thread(target=self._work, name="semantic_mapper", daemon=True)
         self._worker.start()
@@ -231,12 +254,17 @@ class SemanticMapperNode:
                 if self._stop:
                     return
                 msgs, self._pending = self._pending, None
+            self.work_once(msgs)
+
+    def work_once(self, msgs) -> None:
+        """One iteration of the worker: process a set, then the periodic log line. Nothing it
+        raises leaves this method: an exception is counted (``error: <type>``) and logged."""
+        for step in (lambda: self.process(msgs), self._log_stats):
             try:
-                self.process(msgs)
-            except Exception as exc:  # never let one bad set stop mapping
-                self.counters.fail("error")
-                rospy.logerr_throttle(5.0, f"semantic_mapper: frame failed: {exc!r}")
-            self._log_stats()
+                step()
+            except Exception as exc:  # never let one bad set (or a bad metric) stop mapping
+                self.counters.fail(f"error: {type(exc).__name__}")
+                rospy.logerr_throttle(5.0, f"semantic_mapper: worker step failed: {exc!r}")
 
     def _latest_occupancy(self) -> OccupancyGrid | None:
         with self._cond:
@@ -308,6 +336,8 @@ class SemanticMapperNode:
             self.counters.fused += 1
             self.counters.points_fused += stats.points_fused
             self.counters.last_processing_s = time.perf_counter() - t0
+            if stamp_s < self._last_publish_s:  # the clock jumped back: restart the period
+                self._last_publish_s = -np.inf
             if c.publish_period_s <= 0 or stamp_s - self._last_publish_s >= c.publish_period_s:
                 self._publish(image.header.stamp)
                 self._last_publish_s = stamp_s
@@ -449,38 +479,107 @@ class SemanticMapperNode:
         c = self.config
         if c.checkpoint_period_s <= 0:
             return
-        if self._last_checkpoint_s is None:
+        last = self._last_checkpoint_s
+        if last is not None and stamp_s < last:
+            # a bag loop or a sim restart: the period restarts at the new time (else nothing
+            # would be written until the clock came round to the old time again)
+            rospy.logwarn(f"semantic_mapper: the clock jumped back {last - stamp_s:.1f} s "
+                          f"(stamp {stamp_s:.1f} s); the checkpoint period restarts")
+            last = None
+        if last is None:
             self._last_checkpoint_s = stamp_s
             return
-        if stamp_s - self._last_checkpoint_s < c.checkpoint_period_s:
+        if stamp_s - last < c.checkpoint_period_s:
             return
+        if not self._checkpoint_busy.acquire(blocking=False):
+            return  # the previous checkpoint is still being written: try at the next frame
         self._last_checkpoint_s = stamp_s
         # written outside the lock would race the worker; the save itself takes the lock
-        threading.Thread(target=self._safe_save, args=(c.checkpoint_dir,), daemon=True).start()
+        threading.Thread(target=self._checkpoint_thread, args=(c.checkpoint_dir, stamp_s),
+                         daemon=True).start()
 
-    def _safe_save(self, directory: str) -> None:
+    def _checkpoint_thread(self, directory: str, stamp_s: float) -> None:
+        try:
+            self._safe_save(directory, stamp_s)
+        finally:
+            self._checkpoint_busy.release()
+
+    def _safe_save(self, directory: str, stamp_s: float = float("nan")) -> bool:
         """A checkpoint: written beside ``directory`` first, then moved in file by file (each
-        move atomic), so a crash while writing never leaves a half-written checkpoint file."""
+        move atomic, ``checkpoint.json`` last), so a crash while writing never leaves a
+        half-written checkpoint file."""
         import shutil
 
         final = resolve_dir(directory)
         partial = final.with_name(final.name + ".partial")
         try:
             files = self.save(partial)
+            k = self.counters
+            meta = {"run_id": self.run_id, "stamp_s": stamp_s, "wall_time": time.time(),
+                    "frames_fused": k.fused, "frames_received": k.received,
+                    "files": [f.name for f in files]}
+            mpath = partial / CHECKPOINT_META
+            mpath.write_text(json.dumps(json_safe(meta), indent=2) + "\n")
             final.mkdir(parents=True, exist_ok=True)
-            for f in files:
+            for f in [*files, mpath]:
                 os.replace(f, final / f.name)
             shutil.rmtree(partial, ignore_errors=True)
+            self.checkpoints_written += 1
+            return True
         except (OSError, RuntimeError, ValueError) as exc:
             rospy.logwarn(f"semantic_mapper: checkpoint failed: {exc}")
+            return False
+
+    def _resume(self) -> bool:
+        """Start from the checkpoint in ``checkpoint_dir`` if ``resume_checkpoint`` allows it
+        (see the config). False when there is none to resume from; a checkpoint that cannot be
+        read is logged and skipped (the mapper starts empty, it never stops)."""
+        c = self.config
+        d = resolve_dir(c.checkpoint_dir)
+        meta_path = d / CHECKPOINT_META
+        if not (d / f"{MAP_STEM}.npz").is_file() or not meta_path.is_file():
+            return False
+        try:
+            meta = json.loads(meta_path.read_text())
+            if not isinstance(meta, dict):
+                raise ValueError("checkpoint.json is not an object")
+        except (OSError, ValueError) as exc:
+            rospy.logwarn(f"semantic_mapper: checkpoint {d} ignored: {exc}")
+            return False
+        if c.resume_checkpoint == "same_run" and (not self.run_id
+                                                  or meta.get("run_id") != self.run_id):
+            rospy.loginfo("semantic_mapper: checkpoint %s is from another run (%s); starting "
+                          "empty", d, meta.get("run_id"))
+            return False
+        try:
+            self._load(str(d))
+        except (OSError, ValueError) as exc:
+            rospy.logwarn(f"semantic_mapper: checkpoint {d} ignored: {exc}")
+            return False
+        self.resumed_from = d
+        rospy.logwarn("semantic_mapper: resumed from the checkpoint in %s (stamp %.1f s, %s frames "
+                      "fused before)", d, float(meta.get("stamp_s") or "nan"),
+                      meta.get("frames_fused"))
+        return True
 
     def _save_at_shutdown(self) -> None:
+        """rospy's shutdown hook (SIGINT, SIGTERM, rosnode kill, a required node's death): stop
+        the worker, then write a last checkpoint and the ``save_on_shutdown`` map."""
+        c = self.config
         with self._cond:
             self._stop = True
             self._cond.notify()
-        self._worker.join(timeout=10.0)
+        if self._worker.is_alive():
+            self._worker.join(timeout=10.0)
+        if c.checkpoint_period_s > 0 and self.smap is not None:
+            with self._checkpoint_busy:
+                if self._safe_save(c.checkpoint_dir, self._last_checkpoint_s or float("nan")):
+                    print(f"semantic_mapper: checkpoint written to "
+                          f"{resolve_dir(c.checkpoint_dir)}", flush=True)
+        if not c.save_on_shutdown:
+            return
         try:
-            files = self.save(self.config.save_on_shutdown)
+            files = self.save(c.save_on_shutdown)
             print(f"semantic_mapper: map written to {files[0].parent}", flush=True)
         except (OSError, RuntimeError, ValueError) as exc:
             print(f"semantic_mapper: no map written at shutdown: {exc}", flush=True)

@@ -20,7 +20,8 @@ from segue.navigation import GoalState, Pose2D
 
 def test_tracker_success_resets_failures_and_abort_blacklists():
     nav = ScriptedNavClient()
-    t = GoalTracker(nav, GoalTrackerConfig(blacklist_radius_m=0.4, max_consecutive_failures=2))
+    t = GoalTracker(nav, GoalTrackerConfig(blacklist_radius_m=0.4, max_consecutive_failures=2,
+                                           max_goal_resends=0))  # LOST fails at once
     t.send(Pose2D(2.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0)
     assert t.update((0.5, 0.0, 0.0), 1.0) == (GoalEvent.NONE, "")
     nav.set_state(GoalState.ABORTED)
