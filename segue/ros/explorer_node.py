@@ -266,6 +266,11 @@ class ServiceScorer:
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         res = self._proxy([Pose2DMsg(float(x), float(y), float(t)) for x, y, t in poses])
         self.calls += 1
+        if not getattr(res, "success", True):  # a response that states its failure
+            raise rospy.ServiceException(f"score_poses: {getattr(res, 'message', '')}")
+        if not (len(res.scores) == len(res.visible_counts) == len(res.score_sums) == len(poses)):
+            raise ValueError(f"score_poses answered {len(res.scores)} scores for {len(poses)} "
+                             "poses")
         return ScoreResult(np.asarray(res.scores, np.float32),
                            np.asarray(res.visible_counts, np.int32),
                            np.asarray(res.score_sums, np.float32))
@@ -374,10 +379,10 @@ def _score_colour(s: float) -> ColorRGBA:
 class ExplorerNode:
     """See the module docstring."""
 
-    def __init__(self, config: ExplorerNodeConfig, client=None, run_id: str | None = None,
-                 service_scorer_factory=None) -> None:
-        """``client`` (a NavigationClient), ``run_id`` (default: the launch's ``/run_id``) and
-        ``service_scorer_factory(service, view)`` may be given (tests); else they are built."""
+    def __init__(self, config: ExplorerNodeConfig, client=None, run_id: str | None = None
+                 ) -> None:
+        """``client`` (a NavigationClient) and ``run_id`` (default: the launch's ``/run_id``)
+        may be given (tests); else they are built."""
         from segue.config import from_dict
         from segue.exploration import Explorer, make_strategy
         from segue.exploration.scores import core_scorer_factory
@@ -387,14 +392,13 @@ class ExplorerNode:
         self._lock = threading.RLock()
         self.recorder: RecordingScorer | None = None
         self.service_scorer: ResilientScorer | None = None
-        make_service = service_scorer_factory or ServiceScorer
 
         def factory(view, min_visible_cells, num_threads):
             if c.scorer == "service":
                 fallback = ((lambda: core_scorer_factory(view, min_visible_cells, num_threads))
                             if c.scorer_fallback else None)
                 inner = self.service_scorer = ResilientScorer(
-                    make_service(c.score_poses_service, view), fallback,
+                    ServiceScorer(c.score_poses_service, view), fallback,
                     retry_max_s=c.score_service_retry_max_s)
             else:
                 inner = core_scorer_factory(view, min_visible_cells, num_threads)
@@ -892,6 +896,10 @@ class ExplorerNode:
                                                   or d.get("run_id") != self.run_id):
             rospy.loginfo("explorer: checkpoint %s is from another run; starting afresh", path)
             return False
+        if d.get("state") in ("done", "failed"):
+            rospy.loginfo("explorer: checkpoint %s is of a finished exploration; starting afresh",
+                          path)
+            return False
         if d.get("method") != c.method:
             rospy.logwarn(f"explorer: checkpoint {path} ignored: it is of method "
                           f"{d.get('method')!r}, this node runs {c.method!r}")
@@ -926,9 +934,7 @@ class ExplorerNode:
         self.resumed_from = path
         reason = (f"restarted from the checkpoint {path.name} (state {state.value}, "
                   f"{t.goals_sent} goals sent, {len(t.blacklist)} blacklisted)")
-        if state.finished:
-            e.state, e.reason = state, str(d.get("reason", ""))
-        elif state != ExplorerState.IDLE:
+        if state != ExplorerState.IDLE:
             e.start()
             self._adopt = (goal if state == ExplorerState.NAVIGATING else None,
                            str(d.get("action_goal_id", "")), state)
@@ -995,6 +1001,7 @@ class ExplorerNode:
 
     def _srv_pause(self, _req) -> TriggerResponse:
         with self._lock:
+            self._auto_paused = False  # the user's pause: a mapper that is back does not lift it
             before = self.explorer.state.value
             self.explorer.pause()
             ok = self.explorer.state.value == "paused" and before != "paused"
@@ -1002,6 +1009,7 @@ class ExplorerNode:
 
     def _srv_resume(self, _req) -> TriggerResponse:
         with self._lock:
+            self._auto_paused = False
             before = self.explorer.state.value
             self.explorer.resume()
             ok = before == "paused"

@@ -1,8 +1,8 @@
 """TEST DOUBLES for pytests of the rospy node classes (not product code): no ROS master.
 
 ``install(monkeypatch)`` replaces rospy's Publisher, Subscriber, Service, ServiceProxy, Timer,
-on_shutdown, signal_shutdown, get_param and wait_for_service, message_filters' Subscriber and
-tf2_ros' TransformListener with recording fakes, and starts ROS time (``FakeRos.set_time``), so a
+on_shutdown, signal_shutdown, get_param and wait_for_service, message_filters' Subscriber,
+tf2_ros' TransformListener and the master lookups of tf2_ros' Buffer with recording fakes, and starts ROS time (``FakeRos.set_time``), so a
 node class can be built and its callbacks called directly. Messages are the real genpy classes.
 """
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import message_filters
+import rosgraph.masterapi
 import rospy
 import rospy.rostime
 import tf2_ros
@@ -120,6 +121,15 @@ def install(monkeypatch) -> FakeRos:
 
     monkeypatch.setattr(rospy, "ServiceProxy", Proxy)
     monkeypatch.setattr(tf2_ros, "TransformListener", lambda *a, **k: None)
+
+    class NoMaster:  # tf2_ros.Buffer asks the master whether ~tf2_frames exists
+        def __init__(self, *a, **k) -> None:
+            pass
+
+        def lookupService(self, *a, **k):  # noqa: N802
+            raise rosgraph.masterapi.Error("no master in this test")
+
+    monkeypatch.setattr(rosgraph.masterapi, "Master", NoMaster)
     # ROS time: set by the test (restored afterwards)
     monkeypatch.setattr(rospy.rostime, "_rostime_initialized", True)
     monkeypatch.setattr(rospy.rostime, "_rostime_current", rospy.Time(0))

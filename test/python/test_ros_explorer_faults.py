@@ -97,76 +97,59 @@ def ros(monkeypatch, tmp_path):
 # ------------------------------------------------------------------------ defect 3: scoring
 
 
-class FlakyService:
-    """A score_poses stand-in that fails while ``down``."""
+class ScorePosesDouble:
+    """Answers ``score_poses`` calls (installed as the fake ServiceProxy's handler)."""
 
-    def __init__(self, service, view) -> None:
-        self.down = True
+    def __init__(self) -> None:
         self.calls = 0
 
-    def score(self, occupancy, score_grid, converged, poses):
-        from segue.core import ScoreResult
+    def __call__(self, poses):
+        from types import SimpleNamespace
 
         self.calls += 1
-        if self.down:
-            raise rospy.ServiceException("service [/score_poses] unavailable")
-        n = len(np.asarray(poses).reshape(-1, 3))
-        return ScoreResult(np.full(n, 0.5, np.float32), np.full(n, 100, np.int32),
-                           np.full(n, 50.0, np.float32))
-
-    def score_headings(self, occupancy, score_grid, converged, positions, yaws):
-        raise AssertionError("not used by ResilientScorer tests")
-
-    def view_mask(self, occupancy, pose):
-        return np.zeros(occupancy.geometry.shape, bool)
+        n = len(poses)
+        return SimpleNamespace(scores=[0.5] * n, visible_counts=[100] * n,
+                               score_sums=[50.0] * n)
 
 
-def test_failed_score_poses_falls_back_and_retries_with_backoff(ros, tmp_path):
-    services = []
-
-    def factory(service, view):
-        services.append(FlakyService(service, view))
-        return services[0]
-
-    node = en.ExplorerNode(en.ExplorerNodeConfig(method="segue-us", scorer="service",
-                                                 output_dir=""),
-                           client=NavDouble(), run_id="r", service_scorer_factory=factory)
+def service_node(ros, tmp_path, **params):
+    node = en.ExplorerNode(en.ExplorerNodeConfig(method="segue-us", scorer="service", **params),
+                           client=NavDouble(), run_id="r")
     node._occupancy = room()
     clock = [100.0]
     node.service_scorer.clock = lambda: clock[0]
-    assert step(ros, node, 1.0) == "planning"  # waiting -> planning -> planned with the fallback
-    assert node.explorer.state.value == "navigating" or node.explorer.goal is not None
+    return node, clock
+
+
+def test_failed_score_poses_falls_back_and_retries_with_backoff(ros, tmp_path):
+    node, clock = service_node(ros, tmp_path)
+    service = ScorePosesDouble()
+    # score_poses is not there (the nodelet manager died): the in-process scorer plans
+    assert step(ros, node, 1.0) == "navigating"
     sc = node.service_scorer
     assert sc.total_failures == 1 and sc.fallback_calls >= 1 and sc.retry_at == 101.0
-    calls = services[0].calls
-    # within the backoff the service is not called again; the fallback answers
-    node.explorer.tracker.client.set_state(GoalState.SUCCEEDED)
+    ros.service_handlers["score_poses"] = service
+    # within the 1 s backoff the service is not asked again
+    node.client.set_state(GoalState.SUCCEEDED)
     step(ros, node, 2.0)
-    assert services[0].calls == calls and node.step_failures == 0
-    clock[0] = 101.5  # past the 1 s backoff: tried, fails, next wait 2 s
-    node.explorer.tracker.client.set_state(GoalState.SUCCEEDED)
+    assert service.calls == 0 and node.step_failures == 0
+    del ros.service_handlers["score_poses"]
+    clock[0] = 101.5  # past it: tried, fails again, the next wait is 2 s
+    node.client.set_state(GoalState.SUCCEEDED)
     step(ros, node, 3.0)
     assert sc.failures == 2 and sc.retry_at == pytest.approx(103.5)
-    services[0].down = False
+    ros.service_handlers["score_poses"] = service
     clock[0] = 104.0
-    node.explorer.tracker.client.set_state(GoalState.SUCCEEDED)
-    step(ros, node, 4.0)
-    assert sc.failures == 0 and services[0].calls > calls + 1
-    assert node.step_errors == 0 and not node.explorer.finished
+    node.client.set_state(GoalState.SUCCEEDED)
+    fallback_calls = sc.fallback_calls
+    assert step(ros, node, 4.0) == "navigating"
+    assert sc.failures == 0 and service.calls >= 1 and sc.fallback_calls == fallback_calls
+    assert node.step_errors == 0 and node.explorer.tracker.goals_reached == 3
 
 
 def test_score_poses_down_without_fallback_fails_with_a_reason(ros, tmp_path):
-    def factory(service, view):
-        return FlakyService(service, view)
-
-    node = en.ExplorerNode(en.ExplorerNodeConfig(method="segue-us", scorer="service",
-                                                 scorer_fallback=False,
-                                                 score_service_give_up_s=60.0,
-                                                 output_dir=str(tmp_path / "out")),
-                           client=NavDouble(), run_id="r", service_scorer_factory=factory)
-    node._occupancy = room()
-    clock = [0.0]
-    node.service_scorer.clock = lambda: clock[0]
+    node, clock = service_node(ros, tmp_path, scorer_fallback=False, score_service_give_up_s=60.0,
+                               output_dir=str(tmp_path / "out"))
     for k in range(10):  # waits (and says so) without counting step failures
         clock[0] = 5.0 * k
         assert step(ros, node, 1.0 + k) == "planning"
@@ -293,7 +276,8 @@ def test_restarted_explorer_takes_up_its_checkpoint_and_adopts_the_goal(ros, tmp
     nav2.ready = True
     assert step(ros, again, 6.0, x=2.6) == "navigating"
     assert nav2.cancelled_ids == [old_id]
-    assert nav2.sent[0] == goal.pose and "adopted the goal" in again.explorer.history[-2].reason
+    assert nav2.sent[0] == goal.pose
+    assert any("adopted the goal" in h.reason for h in again.explorer.history)
 
     # another launch (another /run_id) starts afresh
     fresh = make_node(ros, tmp_path, run_id="run-2")

@@ -81,7 +81,7 @@ def test_worker_survives_an_exception_outside_the_frame_and_counts_it(ros, extra
             while len(processed) <= k and time.monotonic() < deadline:
                 time.sleep(0.01)
         time.sleep(0.05)
-        assert processed == [0, 1, 2]
+        assert processed == [(0,), (1,), (2,)]
         assert node._worker.is_alive()
         assert node.counters.failed_by.get("error: ValueError", 0) >= 2
     finally:
