@@ -6,7 +6,9 @@ test pauses and resumes it through its lifecycle services, watches the candidate
 published to subscribers), and at the end checks: goals were sent and reached through move_base,
 the coverage reported on ``explorer/status`` exceeds COVERAGE_MIN and rose over the run, the
 semantic mapper's own metrics agree, the results and a periodic checkpoint were written, and
-the semantic mapper's save/load services round-trip the map.
+the semantic mapper's save/load services round-trip the map. Mid-run the semantic mapper is
+killed (``rosnode kill``): mapping.launch respawns it, and it resumes from its checkpoint (its
+first metrics after the restart hold at least the cells it had when it was killed).
 """
 import json
 import os
@@ -15,6 +17,7 @@ import time
 import unittest
 from pathlib import Path
 
+import rosnode
 import rospy
 import rostest
 from std_srvs.srv import Trigger
@@ -54,6 +57,20 @@ class ExploreFullGraph(unittest.TestCase):
         self.assertFalse(pause().success)  # already paused
         self.assertTrue(resume().success)
         self.assertTrue(wait_for(lambda: statuses[-1].state in ("planning", "navigating"), 20.0))
+
+        # kill the semantic mapper: it is respawned and resumes from its checkpoint
+        mapper: list[MapMetrics] = []
+        rospy.Subscriber("semantic_mapper/metrics", MapMetrics, mapper.append, queue_size=20)
+        self.assertTrue(wait_for(lambda: mapper and mapper[-1].observed_cells > 0, 30.0))
+        before = mapper[-1]
+        rosnode.kill_nodes(["/semantic_mapper"])
+        self.assertTrue(wait_for(lambda: any(m.frames_fused < before.frames_fused
+                                             for m in mapper), 90.0),
+                        "the semantic mapper did not come back")
+        after = next(m for m in mapper if m.frames_fused < before.frames_fused)
+        print(f"explore: semantic mapper killed with {before.observed_cells} cells, back with "
+              f"{after.observed_cells}", flush=True)
+        self.assertGreaterEqual(after.observed_cells, before.observed_cells)
 
         finished = wait_for(lambda: statuses[-1].state in ("done", "failed"), WALL_LIMIT_S)
         last = statuses[-1]
