@@ -187,6 +187,7 @@ class SemanticMapperNode:
         self._last_publish_s = -np.inf
         self._last_checkpoint_s: float | None = None
         self._checkpoint_busy = threading.Lock()  # one checkpoint write at a time
+        self._last_fused_s = float("nan")  # stamp of the newest fused set
         self.checkpoints_written = 0
         self.resumed_from: Path | None = None
         self._last_stats = time.monotonic()
@@ -334,6 +335,7 @@ class SemanticMapperNode:
             self.smap.align_to(occupancy.geometry)
             stats = self.smap.integrate_projection(proj)
             self.counters.fused += 1
+            self._last_fused_s = stamp_s
             self.counters.points_fused += stats.points_fused
             self.counters.last_processing_s = time.perf_counter() - t0
             if stamp_s < self._last_publish_s:  # the clock jumped back: restart the period
@@ -573,7 +575,7 @@ class SemanticMapperNode:
             self._worker.join(timeout=10.0)
         if c.checkpoint_period_s > 0 and self.smap is not None:
             with self._checkpoint_busy:
-                if self._safe_save(c.checkpoint_dir, self._last_checkpoint_s or float("nan")):
+                if self._safe_save(c.checkpoint_dir, self._last_fused_s):
                     print(f"semantic_mapper: checkpoint written to "
                           f"{resolve_dir(c.checkpoint_dir)}", flush=True)
         if not c.save_on_shutdown:
