@@ -2,8 +2,9 @@
 
 ``install(monkeypatch)`` replaces rospy's Publisher, Subscriber, Service, ServiceProxy, Timer,
 on_shutdown, signal_shutdown, get_param and wait_for_service, message_filters' Subscriber,
-tf2_ros' TransformListener and the master lookups of tf2_ros' Buffer with recording fakes, and starts ROS time (``FakeRos.set_time``), so a
-node class can be built and its callbacks called directly. Messages are the real genpy classes.
+tf2_ros' TransformListener and the master lookup of tf2_ros' Buffer with recording fakes, and
+starts ROS time (``FakeRos.set_time``), so a node class can be built and its callbacks called
+directly. Messages are the real genpy classes.
 """
 from __future__ import annotations
 
