@@ -109,7 +109,7 @@ class ScorePosesDouble:
         self.calls += 1
         n = len(poses)
         return SimpleNamespace(scores=[0.5] * n, visible_counts=[100] * n,
-                               score_sums=[50.0] * n)
+                               score_sums=[50.0] * n, success=True, message="")
 
 
 def service_node(ros, tmp_path, **params):
