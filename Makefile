@@ -16,18 +16,26 @@ JOBS  ?= $(shell nproc)
 CMAKE_ARGS := -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCMAKE_BUILD_TYPE=Release -DCATKIN_ENABLE_TESTING=ON
 ENV := source $(WS)/devel/setup.bash && export ROS_HOME=$(BUILD)/ros_home &&
 
-.PHONY: all setup build test demo bench eval lint clean
+.PHONY: all setup src-links build test demo bench eval lint py38 clean
 
 all: build
 
 setup:
 	@bash scripts/setup_deps.sh
 
-$(WS)/src/segue:
+# The catkin source space src/segue is a folder of links to the checkout's entries, all but
+# .build and .git. A link to the whole checkout would hold .build, and so the workspace itself:
+# rosrun's `find -L` then loops through it and finds every executable several times (refreshed
+# on every build, so entries added to or removed from the checkout follow).
+src-links:
 	@mkdir -p $(WS)/src
-	@ln -sfn $(ROOT) $(WS)/src/segue
+	@if [ -L $(WS)/src/segue ]; then rm -f $(WS)/src/segue; fi
+	@mkdir -p $(WS)/src/segue
+	@for e in $$(cd $(ROOT) && ls -A); do case $$e in .build|.git) ;; \
+	  *) ln -sfn $(ROOT)/$$e $(WS)/src/segue/$$e ;; esac; done
+	@find $(WS)/src/segue -mindepth 1 -maxdepth 1 -xtype l -delete
 
-build: setup $(WS)/src/segue
+build: setup src-links
 	@echo "== building segue in $(WS) (catkin_make -j$(JOBS))"
 	@cd $(WS) && catkin_make $(CMAKE_ARGS) -j$(JOBS) > $(BUILD)/build.log 2>&1 \
 	  || { tail -n 60 $(BUILD)/build.log; echo "BUILD FAILED (full log: $(BUILD)/build.log)"; exit 1; }
@@ -35,6 +43,12 @@ build: setup $(WS)/src/segue
 
 lint: setup
 	@$(BUILD)/tools/bin/ruff check segue scripts test bench
+	@bash scripts/check_py38.sh lint
+
+# The ROS-free pytest suite under Python 3.8 with Ubuntu 20.04's library versions (a venv in
+# .build/py38, the C++ module built for it against pybind11 2.4): scripts/check_py38.sh.
+py38: build
+	@bash scripts/check_py38.sh test $(WS)
 
 test: build
 	@$(ENV) bash scripts/run_tests.sh $(WS)

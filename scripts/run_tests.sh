@@ -18,6 +18,9 @@ if ! "$repo/.build/tools/bin/ruff" check "$repo/segue" "$repo/scripts" "$repo/te
   failures+=("ruff")
 fi
 
+section "lint: vermin (minimum Python 3.8)"
+if ! bash "$repo/scripts/check_py38.sh" lint; then failures+=("vermin"); fi
+
 section "gtest + rostest + launch checks (catkin run_tests)"
 if ! (cd "$ws" && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 run_tests -j2 > "$ws/../run_tests.log" 2>&1); then
   tail -n 80 "$ws/../run_tests.log"
@@ -32,6 +35,11 @@ pytest-3 -p no:cacheprovider -q -ra --junitxml="$results/segue/pytest.xml" test/
 rc=$?
 if [ $rc -eq 5 ]; then echo "pytest collected no tests: that is a failure"; failures+=("pytest (no tests)");
 elif [ $rc -ne 0 ]; then failures+=("pytest (exit $rc)"); fi
+
+section "pytest under Python 3.8 (Ubuntu 20.04 / Noetic library versions)"
+bash "$repo/scripts/check_py38.sh" test "$ws" "$results/segue/pytest_py38.xml"
+rc=$?
+if [ $rc -ne 0 ]; then failures+=("pytest under Python 3.8 (exit $rc)"); fi
 
 section "summary"
 summary=$(catkin_test_results --all "$results" 2>&1)

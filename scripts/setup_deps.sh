@@ -6,6 +6,7 @@ set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 tools_dir=${SEGUE_TOOLS_DIR:-$here/.build/tools}
 ruff_version=0.17.7
+vermin_version=1.9.2
 
 packages=(
   # build
@@ -64,5 +65,11 @@ if [ ! -x "$tools_dir/bin/ruff" ] || [ "$("$tools_dir/bin/ruff" --version 2>/dev
   echo "setup_deps: installing ruff $ruff_version into $tools_dir"
   /usr/bin/python3 -m venv "$tools_dir"
   "$tools_dir/bin/pip" install -q --disable-pip-version-check "ruff==$ruff_version"
+fi
+# vermin (minimum Python version check, target 3.8: `make lint`) in the same venv.
+if [ ! -x "$tools_dir/bin/vermin" ] || [ "$("$tools_dir/bin/vermin" --version 2>/dev/null)" != "$vermin_version" ]; then
+  echo "setup_deps: installing vermin $vermin_version into $tools_dir"
+  [ -x "$tools_dir/bin/pip" ] || /usr/bin/python3 -m venv "$tools_dir"
+  "$tools_dir/bin/pip" install -q --disable-pip-version-check "vermin==$vermin_version"
 fi
 echo "setup_deps: all dependencies present"

@@ -8,6 +8,8 @@ silently ignoring a typo.
 from __future__ import annotations
 
 import dataclasses
+import re
+import sys
 import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
@@ -44,13 +46,13 @@ def from_dict(cls: type[T], values: Mapping[str, Any] | None, where: str = "") -
         raise ConfigError(
             f"{prefix}unknown {cls.__name__} parameter(s) {unknown}; valid: {sorted(valid)}"
         )
-    hints = typing.get_type_hints(cls)
+    hints = field_hints(cls)
     kwargs: dict[str, Any] = {}
     for name, value in values.items():
         hint = hints.get(name)
         if dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
             kwargs[name] = from_dict(hint, value, f"{where}/{name}" if where else name)
-        elif isinstance(value, list) and (hint is tuple or typing.get_origin(hint) is tuple):
+        elif isinstance(value, list) and _is_tuple(hint):
             kwargs[name] = tuple(value)
         else:
             kwargs[name] = value
@@ -58,6 +60,60 @@ def from_dict(cls: type[T], values: Mapping[str, Any] | None, where: str = "") -
         return cls(**kwargs)
     except TypeError as exc:  # wrong types surfacing from __post_init__ comparisons
         raise ConfigError(f"{prefix}{cls.__name__}: {exc}") from exc
+
+
+_OPTIONAL = re.compile(r"^(?:typing\.)?Optional\[(.*)\]$")
+_TUPLE = re.compile(r"^(?:typing\.)?(?:tuple|Tuple)(?:\[.*\])?$")
+
+
+def _is_tuple(hint: Any) -> bool:
+    return hint is tuple or typing.get_origin(hint) is tuple
+
+
+def _hint_from_string(annotation: str, namespace: dict) -> Any:
+    """What :func:`from_dict` needs of an annotation that the running Python cannot evaluate
+    (``tuple[int, ...]`` or ``X | None`` on 3.8): ``tuple`` for a tuple, the class for a
+    (possibly optional) class name, None when unknown."""
+    text = annotation.strip()
+    m = _OPTIONAL.match(text)
+    if m:
+        text = m.group(1).strip()
+    if "|" in text and "[" not in text:  # "X | None"
+        parts = [p.strip() for p in text.split("|") if p.strip() != "None"]
+        if len(parts) == 1:
+            text = parts[0]
+    if _TUPLE.match(text):
+        return tuple
+    try:
+        return eval(text, dict(namespace))  # a name in the defining module
+    except Exception:
+        return None
+
+
+def field_hints(cls: type) -> dict[str, Any]:
+    """The type hints of a dataclass's fields, also on Python 3.8 for PEP 585 / 604 annotations.
+
+    ``typing.get_type_hints`` where it works; else each field's annotation string is read in the
+    namespace of the class that declares it (see :func:`_hint_from_string`): tuples, nested
+    config dataclasses and plain classes are told apart, which is all :func:`from_dict` needs.
+    """
+    try:
+        return typing.get_type_hints(cls)
+    except (TypeError, NameError, SyntaxError):  # 3.8: 'type' object is not subscriptable
+        pass
+    hints: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        ann = f.type
+        if not isinstance(ann, str):
+            hints[f.name] = ann
+            continue
+        owner = next((k for k in cls.__mro__ if f.name in vars(k).get("__annotations__", {})),
+                     cls)
+        module = sys.modules.get(owner.__module__)
+        namespace = dict(vars(module)) if module is not None else {}
+        namespace.update(vars(owner))
+        hints[f.name] = _hint_from_string(ann, namespace)
+    return hints
 
 
 def to_dict(config: Any) -> dict[str, Any]:

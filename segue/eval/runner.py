@@ -468,9 +468,10 @@ def _run_pool(todo: Sequence[EpisodeSpec], settings: Settings, out_dir: str, wor
 def _pool_loop(pending, settings, out_dir, workers, bars, finish, max_crash_retries, ctx, q,
                crashes) -> None:
     while pending:
+        # a fresh process per episode (3.11+; on 3.8 the workers are reused)
+        fresh = {"max_tasks_per_child": 1} if sys.version_info >= (3, 11) else {}
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                    initializer=_worker_init, initargs=(q,),
-                                    max_tasks_per_child=1) as pool:
+                                    initializer=_worker_init, initargs=(q,), **fresh) as pool:
             futures = {pool.submit(run_spec, s, settings, out_dir): s for s in pending}
             pending = []
             broken = False

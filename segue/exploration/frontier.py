@@ -22,6 +22,17 @@ What explore_lite does, and so do we:
 One deliberate difference: explore_lite's centroid sums every cell but the first while dividing by
 the full size (a small bias towards the map origin); ours is the plain mean. ``orientation_scale``
 is read and, as in explore_lite, unused.
+
+Defaults that differ from explore_lite's code (``explore.cpp``, m-explore noetic-devel), kept
+because the evaluation (docs/results.md) was run with them; set them to match exactly:
+* ``min_frontier_size`` is 0.75 m here, the value of explore_lite's own ``launch/explore.launch``;
+  its code default (no parameter given) is 0.5 m. :data:`EXPLORE_LITE_CODE_DEFAULTS`.
+* A failed goal blacklists frontier centroids within ``navigation.blacklist_radius_m`` = 0.5 m of
+  it (a disc, the explorer's goal tracker, the same for every strategy); explore_lite's
+  ``goalOnBlacklist`` blacklists a square, |dx| and |dy| both under 5 cells (0.25 m on a 0.05 m
+  grid). The disc holds the square (its corners are 0.35 m away), so ours blacklists more:
+  ``blacklist_radius_m: 0.25`` is the nearest disc inside it.
+* ``potential_scale`` is the code default 1e-3 (explore.launch sets 3.0).
 """
 from __future__ import annotations
 
@@ -34,6 +45,9 @@ from segue.config import check
 from segue.exploration.types import Done, ExplorationInput, Goal, StrategyBase
 from segue.grid import OccupancyGrid
 from segue.navigation import Pose2D
+
+#: explore_lite's code defaults (``explore.cpp``) where ours differ; see the module docstring.
+EXPLORE_LITE_CODE_DEFAULTS = {"min_frontier_size": 0.5, "blacklist_tolerance_cells": 5}
 
 _FOUR = ndimage.generate_binary_structure(2, 1)
 _EIGHT = np.ones((3, 3), dtype=bool)

@@ -26,9 +26,11 @@ what the official ADE20K linear head reads.
 """
 from __future__ import annotations
 
+import hashlib
 import math
+import re
 import threading
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -51,6 +53,64 @@ IMAGENET_STD = (0.229, 0.224, 0.225)
 
 class WeightsError(ValueError):
     """A backbone checkpoint is missing, unreadable, or not in the expected layout."""
+
+
+#: The launch-file argument behind each file parameter (``~dinov2/<field>`` of the semantic
+#: mapper; mapping.launch and every launch file that includes it): errors name both.
+LAUNCH_ARGS = {"weights_path": "dinov2_weights", "head_path": "dinov2_head",
+               "weights_sha256": "dinov2_weights_sha256", "head_sha256": "dinov2_head_sha256",
+               "input_size_px": "dinov2_input_size"}
+
+_SHA256 = re.compile(r"^[0-9a-f]{64}$")
+
+
+def param_name(field_name: str) -> str:
+    """``dinov2/weights_path (launch argument dinov2_weights)``: how errors name a parameter."""
+    arg = LAUNCH_ARGS.get(field_name)
+    return f"dinov2/{field_name}" + (f" (launch argument {arg})" if arg else "")
+
+
+def file_sha256(path: str | Path, chunk_bytes: int = 1 << 20) -> str:
+    """SHA-256 of a file, lowercase hex (what ``sha256sum`` prints)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(chunk_bytes), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_sha256(path: str | Path, expected: str, what: str = "file") -> None:
+    """Raise :class:`WeightsError` unless ``path`` hashes to ``expected`` (no-op when "").
+
+    Called before ``torch.load`` ever reads the file: a pinned hash keeps a swapped or tampered
+    checkpoint from reaching the unpickler (see docs/perception.md on torch < 2.6)."""
+    if not expected:
+        return
+    want = expected.strip().lower()
+    got = file_sha256(path)
+    if got != want:
+        raise WeightsError(f"{what} {str(path)!r} has SHA-256 {got}, expected {want}: not the "
+                           f"pinned file (re-download it, or fix the hash)")
+
+
+def first_non_finite(tensors: Mapping[str, torch.Tensor]) -> str | None:
+    """Name of the first floating-point tensor (in the mapping's order) holding NaN or Inf."""
+    for name, t in tensors.items():
+        if isinstance(t, torch.Tensor) and t.is_floating_point() and not bool(
+                torch.isfinite(t).all()):
+            return name
+    return None
+
+
+def _refuse_non_finite(tensors: Mapping[str, torch.Tensor], path: str | Path, what: str) -> None:
+    bad = first_non_finite(tensors)
+    if bad is not None:
+        t = tensors[bad]
+        n_nan = int(torch.isnan(t).sum())
+        n_inf = int(torch.isinf(t).sum())
+        raise WeightsError(f"{what} {str(path)!r}: tensor {bad!r} {tuple(t.shape)} holds "
+                           f"{n_nan} NaN and {n_inf} Inf values; refusing it (a corrupt or "
+                           f"diverged checkpoint)")
 
 
 @dataclass(frozen=True)
@@ -360,11 +420,14 @@ def _layout_summary(spec: VitSpec) -> str:
             + f", ... likewise for blocks.1..{spec.depth - 1}")
 
 
-def load_backbone(path: str | Path, spec: VitSpec | str) -> DinoVisionTransformer:
+def load_backbone(path: str | Path, spec: VitSpec | str, sha256: str = ""
+                  ) -> DinoVisionTransformer:
     """A backbone with the official checkpoint at ``path`` loaded with ``strict=True``.
 
-    Uses ``torch.load(..., weights_only=True)``. Missing, unreadable or mismatched files raise
-    :class:`WeightsError` naming the expected keys and shapes.
+    ``sha256`` (when given) is checked before ``torch.load`` reads the file; then
+    ``torch.load(..., weights_only=True)``. Missing, unreadable or mismatched files, and tensors
+    holding NaN or Inf, raise :class:`WeightsError` (naming the expected keys and shapes, or the
+    first bad tensor).
     """
     if isinstance(spec, str):
         spec = variant_spec(spec)
@@ -372,6 +435,7 @@ def load_backbone(path: str | Path, spec: VitSpec | str) -> DinoVisionTransforme
     if not path.is_file():
         raise WeightsError(f"DINOv2 checkpoint {str(path)!r} not found (weights cannot be "
                            f"downloaded here). Expected {_layout_summary(spec)}")
+    check_sha256(path, sha256, "DINOv2 checkpoint")
     try:
         sd = torch.load(str(path), map_location="cpu", weights_only=True)
     except Exception as exc:
@@ -398,6 +462,7 @@ def load_backbone(path: str | Path, spec: VitSpec | str) -> DinoVisionTransforme
             details.append(f"{k} has shape {tuple(sd[k].shape)}, expected {expected[k]}")
         raise WeightsError(f"{path}: does not match DINOv2 {spec}: " + "; ".join(details)
                            + f". Expected {_layout_summary(spec)}")
+    _refuse_non_finite({k: sd[k] for k in expected}, path, "DINOv2 checkpoint")
     model = DinoVisionTransformer(spec)
     model.load_state_dict(sd, strict=True)
     return model.eval()
@@ -423,14 +488,32 @@ class Dinov2Config:
     device: str = "cpu"  #: "cpu", "cuda" or "cuda:<i>"
     half_precision: bool = True  #: fp16 weights and activations on CUDA (ignored on CPU)
     input_scale: float = 1.0  #: images are resized by this factor before padding to 14 px
+    #: short image side after resizing [px], a multiple of 14 (0 = ``input_scale`` applies);
+    #: 224 makes a 640x360 frame 398x224 (16 x 29 patches), about 2.6x fewer than at full size
+    input_size_px: int = 0
     batch_size: int = 8  #: frames per forward pass in extract_batch
     num_threads: int = 0  #: torch CPU threads (0 = leave torch's setting)
+    #: SHA-256 (hex) the weights / head file must have, checked before torch.load; "" = no check
+    weights_sha256: str = ""
+    head_sha256: str = ""
 
     def __post_init__(self) -> None:
         check(self.variant in VARIANTS, f"variant must be one of {list(VARIANTS)}")
         check(self.device == "cpu" or self.device.startswith("cuda"),
               "device must be 'cpu' or 'cuda[:i]'")
         check(0.05 <= self.input_scale <= 8.0, "input_scale must be in [0.05, 8]")
+        check(isinstance(self.input_size_px, int) and self.input_size_px >= 0
+              and self.input_size_px % PATCH_SIZE == 0,
+              f"{param_name('input_size_px')} must be 0 or a positive multiple of {PATCH_SIZE} "
+              f"px, got {self.input_size_px!r}")
+        check(not (self.input_size_px and self.input_scale != 1.0),
+              "give dinov2/input_size_px or dinov2/input_scale, not both")
+        for name in ("weights_sha256", "head_sha256"):
+            value = getattr(self, name)
+            check(isinstance(value, str) and (not value or bool(_SHA256.match(
+                value.strip().lower()))),
+                f"{param_name(name)} must be empty or 64 hex digits (sha256sum's output), got "
+                f"{value!r}")
         check(self.batch_size >= 1, "batch_size must be >= 1")
         check(self.num_threads >= 0, "num_threads must be >= 0")
 
@@ -458,16 +541,27 @@ class Dinov2Extractor:
         if model is None:
             if not config.weights_path:
                 raise WeightsError(
-                    f"dinov2: weights_path is empty; give the path of the official "
-                    f"{checkpoint_file_name(config.variant)} (it cannot be downloaded here)")
-            model = load_backbone(config.weights_path, spec)
+                    f"dinov2: {param_name('weights_path')} is empty; give the path of the "
+                    f"official {checkpoint_file_name(config.variant)} (download: "
+                    f"docs/perception.md)")
+            try:
+                model = load_backbone(config.weights_path, spec, config.weights_sha256)
+            except WeightsError as exc:
+                raise WeightsError(f"dinov2: {param_name('weights_path')}: {exc}") from exc
         if head_module is None:
             if not config.head_path:
                 raise WeightsError(
-                    f"dinov2: head_path is empty; give the path of the official "
+                    f"dinov2: {param_name('head_path')} is empty; give the path of the official "
                     f"{head_file_name(config.variant)} (mmseg checkpoint with decode_head.bn.* "
-                    f"and decode_head.conv_seg.*)")
-            head_module = load_bn_conv_head(config.head_path, model.spec.embed_dim)
+                    f"and decode_head.conv_seg.*; download: docs/perception.md)")
+            try:
+                if Path(config.head_path).is_file():
+                    check_sha256(config.head_path, config.head_sha256, "ADE20K head file")
+                head_module = load_bn_conv_head(config.head_path, model.spec.embed_dim)
+                _refuse_non_finite(dict(head_module.state_dict()), config.head_path,
+                                   "ADE20K head file")
+            except ValueError as exc:  # HeadFileError, WeightsError
+                raise WeightsError(f"dinov2: {param_name('head_path')}: {exc}") from exc
         if model.spec.embed_dim != head_module.conv_seg.in_channels:
             raise WeightsError(f"dinov2: head expects {head_module.conv_seg.in_channels}-dim "
                                f"features, the backbone gives {model.spec.embed_dim}")
@@ -504,8 +598,13 @@ class Dinov2Extractor:
 
     def input_geometry(self, height: int, width: int) -> tuple[int, int, tuple[int, int, int, int]]:
         """(resized H, resized W, (pad_top, pad_bottom, pad_left, pad_right)) for an image."""
+        short = self.config.input_size_px
         s = self.config.input_scale
-        if s == 1.0:
+        if short:  # the short side becomes exactly input_size_px (a multiple of 14)
+            k = short / min(height, width)
+            rh = short if height <= width else max(1, round(height * k))
+            rw = short if width < height else max(1, round(width * k))
+        elif s == 1.0:
             rh, rw = height, width
         else:
             rh, rw = max(1, round(height * s)), max(1, round(width * s))

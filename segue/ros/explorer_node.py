@@ -240,6 +240,15 @@ def _score_colour(s: float) -> ColorRGBA:
                      float(np.clip(1 - 2 * s, 0, 1)), 1.0)
 
 
+def status_log_line(s) -> str | None:
+    """The INFO line of an explorer status, or None: only transitions are logged. A plan is
+    recorded twice, as its "plan" record and as the transition that follows it with the same
+    reason; logging both printed every decision twice."""
+    if s.event != "transition":
+        return None
+    return f"explorer: [{s.state}] {s.reason}"
+
+
 class ExplorerNode:
     """See the module docstring."""
 
@@ -427,8 +436,9 @@ class ExplorerNode:
             msg.goal.header = msg.header
             msg.goal.pose = pose2d_to_pose(*s.goal)
         self._status_pub.publish(msg)
-        if s.event != "progress":
-            rospy.loginfo("explorer: [%s] %s", s.state, s.reason)
+        line = status_log_line(s)
+        if line is not None:
+            rospy.loginfo(line)
 
     def _candidate_markers(self, poses: np.ndarray, scores: np.ndarray) -> MarkerArray:
         top = float(scores.max()) if len(scores) and scores.max() > 0 else 1.0

@@ -224,7 +224,8 @@ def test_extractor_from_files_via_the_registry(tmp_path):
         create_extractor("dinov2", {"weights_path": str(wpath), "head_path": str(small_head)})
 
 
-@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+@pytest.mark.skipif(not torch.cuda.is_available(),
+                    reason="no CUDA device: torch.cuda.is_available() is False")
 def test_cuda_fp16_matches_cpu_fp32():
     import copy
 
@@ -238,3 +239,87 @@ def test_cuda_fp16_matches_cpu_fp32():
         assert b.features.dtype == np.float32
         np.testing.assert_allclose(b.features, a.features, atol=5e-2)
         np.testing.assert_allclose(b.logits, a.logits, atol=0.2)
+
+
+# ------------------------------------------------------------------------- files and checks
+def _files(tmp_path, seed=2):
+    torch.manual_seed(seed)
+    wpath = d2.save_backbone(d2.build_model("vits14"), tmp_path / "dinov2_vits14_pretrain.pth")
+    hpath = save_head_checkpoint(random_head(384),
+                                 tmp_path / "dinov2_vits14_ade20k_linear_head.pth")
+    return wpath, hpath
+
+
+def test_errors_name_the_parameter_and_the_launch_argument(tmp_path):
+    wpath, hpath = _files(tmp_path)
+    with pytest.raises(d2.WeightsError, match=r"dinov2/weights_path \(launch argument "
+                                               r"dinov2_weights\) is empty"):
+        create_extractor("dinov2", {"head_path": str(hpath)})
+    with pytest.raises(d2.WeightsError, match=r"launch argument dinov2_weights\).*not found"):
+        create_extractor("dinov2", {"weights_path": str(tmp_path / "nope.pth"),
+                                    "head_path": str(hpath)})
+    with pytest.raises(d2.WeightsError, match=r"launch argument dinov2_head\).*not found"):
+        create_extractor("dinov2", {"weights_path": str(wpath),
+                                    "head_path": str(tmp_path / "nope.pth")})
+    # a wrong file: the head given as the weights
+    with pytest.raises(d2.WeightsError, match=r"launch argument dinov2_weights\).*flat state dict"):
+        create_extractor("dinov2", {"weights_path": str(hpath), "head_path": str(hpath)})
+
+
+def test_sha256_is_checked_before_torch_load(tmp_path, monkeypatch):
+    wpath, hpath = _files(tmp_path)
+    good_w, good_h = d2.file_sha256(wpath), d2.file_sha256(hpath)
+    import hashlib
+    assert good_w == hashlib.sha256(wpath.read_bytes()).hexdigest()
+    ex = create_extractor("dinov2", {"weights_path": str(wpath), "head_path": str(hpath),
+                                     "weights_sha256": good_w.upper(), "head_sha256": good_h})
+    assert ex.feature_dim == 384
+    loads = []
+    real_load = torch.load
+    monkeypatch.setattr(torch, "load", lambda *a, **k: loads.append(a) or real_load(*a, **k))
+    with pytest.raises(d2.WeightsError, match=r"dinov2_weights\).*SHA-256 .* expected 0{64}"):
+        create_extractor("dinov2", {"weights_path": str(wpath), "head_path": str(hpath),
+                                    "weights_sha256": "0" * 64})
+    assert loads == []  # refused before the unpickler saw the file
+    with pytest.raises(d2.WeightsError, match=r"dinov2_head\).*SHA-256"):
+        create_extractor("dinov2", {"weights_path": str(wpath), "head_path": str(hpath),
+                                    "head_sha256": "f" * 64})
+    with pytest.raises(ConfigError, match="weights_sha256.*64 hex"):
+        d2.Dinov2Config(weights_sha256="abc")
+
+
+def test_weights_with_nan_or_inf_are_refused_naming_the_tensor(tmp_path):
+    torch.manual_seed(0)
+    model = d2.build_model(TINY)
+    with torch.no_grad():
+        model.blocks[1].attn.qkv.weight[3, 5] = float("nan")
+        model.norm.bias[0] = float("inf")
+    path = d2.save_backbone(model, tmp_path / "bad.pth")
+    with pytest.raises(d2.WeightsError, match=r"'blocks.1.attn.qkv.weight' \(96, 32\) holds 1 "
+                                               r"NaN and 0 Inf"):
+        d2.load_backbone(path, TINY)
+    head = random_head(384)
+    with torch.no_grad():
+        head.bn.running_var[7] = float("inf")
+    hpath = save_head_checkpoint(head, tmp_path / "bad_head.pth")
+    wpath, _ = _files(tmp_path)
+    with pytest.raises(d2.WeightsError, match=r"dinov2_head\).*'bn.running_var'.*1 Inf"):
+        create_extractor("dinov2", {"weights_path": str(wpath), "head_path": str(hpath)})
+
+
+def test_input_size_sets_the_short_side_in_multiples_of_14():
+    ex = extractor(input_size_px=28)
+    assert ex.input_geometry(36, 64) == (28, 50, (0, 0, 3, 3))  # 50 -> 56 centre-padded
+    assert ex.input_geometry(64, 36)[:2] == (50, 28)
+    assert ex.input_geometry(28, 28) == (28, 28, (0, 0, 0, 0))
+    pf = ex.extract(frame(36, 64))
+    assert pf.features.shape == (2, 4, 32)
+    assert pf.stride_px == pytest.approx(14 * 64 / 50)
+    # a pixel maps into the patch grid of the resized image
+    assert tuple(pf.patch_of_pixel(np.array([[0, 0]]))[0]) == (0, 0)
+    assert tuple(pf.patch_of_pixel(np.array([[63, 35]]))[0]) == (1, 3)
+    for bad in (20, -14):
+        with pytest.raises(ConfigError, match="input_size_px.*multiple of 14"):
+            d2.Dinov2Config(input_size_px=bad)
+    with pytest.raises(ConfigError, match="not both"):
+        d2.Dinov2Config(input_size_px=224, input_scale=0.5)

@@ -166,3 +166,34 @@ def test_config_names_and_validation():
         1e-3, 0.0, 1.0, 0.75)
     with pytest.raises(ConfigError, match="goal_yaw"):
         FrontierConfig(goal_yaw="north")
+
+
+def test_differences_from_explore_lite_code_are_stated_in_the_docs():
+    """0.75 m vs explore_lite's code default 0.5 m, the 0.5 m disc vs its 5-cell square: kept
+    (the evaluation ran with them) and stated where a user reads the defaults."""
+    from pathlib import Path
+
+    from segue.exploration.frontier import EXPLORE_LITE_CODE_DEFAULTS
+    from segue.exploration.navigation import GoalTrackerConfig
+
+    assert EXPLORE_LITE_CODE_DEFAULTS["min_frontier_size"] != FrontierConfig().min_frontier_size
+    radius = GoalTrackerConfig().blacklist_radius_m
+    half_square = EXPLORE_LITE_CODE_DEFAULTS["blacklist_tolerance_cells"] * 0.05
+    assert radius >= half_square * 2 ** 0.5  # our disc holds explore_lite's whole square
+    doc = (Path(__file__).resolve().parents[2] / "docs" / "exploration.md").read_text()
+    assert "its code default is 0.5" in doc
+    assert "< 5 cells" in doc and "blacklist_radius_m" in doc
+
+
+def test_explore_lite_code_default_min_size_keeps_a_smaller_frontier():
+    """With explore_lite's code default (0.5 m) a 0.6 m frontier counts; with ours it does not."""
+    occ = OccupancyGrid(np.full((40, 40), -1, np.int8), GridGeometry(40, 40, 0.05, 0.0, 0.0))
+    occ.data[5:35, 5:35] = 0
+    occ.data[4, :] = occ.data[35, :] = 100
+    occ.data[:, 4] = occ.data[:, 35] = 100
+    occ.data[20:32, 35] = -1  # a 12-cell (0.6 m) opening in the right wall
+    from segue.exploration.frontier import EXPLORE_LITE_CODE_DEFAULTS
+
+    lite = FrontierConfig(min_frontier_size=EXPLORE_LITE_CODE_DEFAULTS["min_frontier_size"])
+    assert [f.size for f in find_frontiers(occ, (1.0, 1.0), lite)] == [12]
+    assert find_frontiers(occ, (1.0, 1.0), FrontierConfig()) == []
