@@ -26,6 +26,12 @@
   <arg name="dinov2_weights" default="$(optenv SEGUE_DINOV2_WEIGHTS )"/>
   <arg name="dinov2_head" default="$(optenv SEGUE_DINOV2_HEAD )"/>
   <arg name="dinov2_device" default="cpu"/>
+  <arg name="dinov2_input_size" default="0"/>
+  <arg name="dinov2_weights_sha256" default=""/>
+  <arg name="dinov2_head_sha256" default=""/>
+  <!-- raw | compressed (image_topic/compressed) ; raw | compressedDepth -->
+  <arg name="image_transport" default="raw"/>
+  <arg name="depth_transport" default="raw"/>
   <!-- where the semantic mapper runs: "" (the robot) or "laptop" (the machine below) -->
   <arg name="perception_machine" default=""/>
   <arg name="laptop_address" default="laptop.local"/>
@@ -46,6 +52,11 @@
     <arg name="dinov2_weights" value="$(arg dinov2_weights)"/>
     <arg name="dinov2_head" value="$(arg dinov2_head)"/>
     <arg name="dinov2_device" value="$(arg dinov2_device)"/>
+    <arg name="dinov2_input_size" value="$(arg dinov2_input_size)"/>
+    <arg name="dinov2_weights_sha256" value="$(arg dinov2_weights_sha256)"/>
+    <arg name="dinov2_head_sha256" value="$(arg dinov2_head_sha256)"/>
+    <arg name="image_transport" value="$(arg image_transport)"/>
+    <arg name="depth_transport" value="$(arg depth_transport)"/>
     <arg name="semantic_machine" value="$(arg perception_machine)"/>
     <arg name="save_on_shutdown" value="$(arg output_dir)"/>
     <arg name="lidar_topic" value="$(arg lidar_topic)"/>

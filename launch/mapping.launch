@@ -15,6 +15,15 @@
   <arg name="dinov2_weights" default=""/>
   <arg name="dinov2_head" default=""/>
   <arg name="dinov2_device" default="cpu"/>
+  <!-- short image side fed to DINOv2 [px], a multiple of 14 (0: full size); the files' SHA-256
+       (checked before torch.load; "" = unchecked): docs/perception.md -->
+  <arg name="dinov2_input_size" default="0"/>
+  <arg name="dinov2_weights_sha256" default=""/>
+  <arg name="dinov2_head_sha256" default=""/>
+  <!-- image_transport of the colour image (raw | compressed: image_topic/compressed, JPEG or
+       PNG) and of the depth image (raw | compressedDepth) -->
+  <arg name="image_transport" default="raw"/>
+  <arg name="depth_transport" default="raw"/>
   <!-- machine of the semantic mapper ("" = this one; jackal.launch declares a GPU laptop) -->
   <arg name="semantic_machine" default=""/>
   <!-- a saved map to start from, a folder the map is written to on shutdown -->
@@ -58,6 +67,11 @@
     <param name="dinov2/weights_path" value="$(arg dinov2_weights)"/>
     <param name="dinov2/head_path" value="$(arg dinov2_head)"/>
     <param name="dinov2/device" value="$(arg dinov2_device)"/>
+    <param name="dinov2/input_size_px" type="int" value="$(arg dinov2_input_size)"/>
+    <param name="dinov2/weights_sha256" type="str" value="$(arg dinov2_weights_sha256)"/>
+    <param name="dinov2/head_sha256" type="str" value="$(arg dinov2_head_sha256)"/>
+    <param name="image_transport" value="$(arg image_transport)"/>
+    <param name="depth_transport" value="$(arg depth_transport)"/>
     <remap from="velodyne_points" to="$(arg lidar_topic)"/>
     <remap from="camera/rgb/image_raw" to="$(arg image_topic)"/>
     <remap from="camera/rgb/camera_info" to="$(arg camera_info_topic)"/>

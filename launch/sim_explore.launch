@@ -27,6 +27,14 @@
   <!-- depth (the simulated RGB-D camera's depth pixels, as segue.episode) | lidar (the paper's
        LiDAR points; on the robot) -->
   <arg name="projection_source" default="depth"/>
+  <!-- DINOv2 (extractor:=dinov2): files, device, input size (docs/perception.md) -->
+  <arg name="dinov2_variant" default="vits14"/>
+  <arg name="dinov2_weights" default="$(optenv SEGUE_DINOV2_WEIGHTS )"/>
+  <arg name="dinov2_head" default="$(optenv SEGUE_DINOV2_HEAD )"/>
+  <arg name="dinov2_device" default="cpu"/>
+  <arg name="dinov2_input_size" default="0"/>
+  <arg name="dinov2_weights_sha256" default=""/>
+  <arg name="dinov2_head_sha256" default=""/>
 
   <param name="use_sim_time" value="true"/>
 
@@ -40,6 +48,13 @@
   <include file="$(find segue)/launch/mapping.launch">
     <arg name="extractor" value="$(arg extractor)"/>
     <arg name="projection_source" value="$(arg projection_source)"/>
+    <arg name="dinov2_variant" value="$(arg dinov2_variant)"/>
+    <arg name="dinov2_weights" value="$(arg dinov2_weights)"/>
+    <arg name="dinov2_head" value="$(arg dinov2_head)"/>
+    <arg name="dinov2_device" value="$(arg dinov2_device)"/>
+    <arg name="dinov2_input_size" value="$(arg dinov2_input_size)"/>
+    <arg name="dinov2_weights_sha256" value="$(arg dinov2_weights_sha256)"/>
+    <arg name="dinov2_head_sha256" value="$(arg dinov2_head_sha256)"/>
     <!-- as segue.episode: the simulated VLP-16 sits 0.40 m up; beams clear cells only up to 5 cm
          above it, so the tops of low furniture stay unknown instead of becoming known free cells
          that no sensor can give a feature (with .inf SeGuE never stopped in the apartment) -->

@@ -9,6 +9,8 @@
   ``x``, ``y``, ``z`` (any numeric type, either endianness, padded rows).
 * ``sensor_msgs/Image`` <-> numpy for ``rgb8``, ``bgr8``, ``rgba8``, ``bgra8`` (ZED), ``mono8``,
   ``mono16``, ``16UC1`` (labels), ``32FC1`` (depth [m]) and ``16UC1`` depth in mm on read.
+* ``sensor_msgs/CompressedImage`` (image_transport's ``compressed``: JPEG / PNG; and
+  ``compressedDepth``: 32FC1 quantised inverse depth or 16UC1 mm, PNG) -> numpy, and back.
 * ``sensor_msgs/CameraInfo`` <-> :class:`segue.camera.PinholeCamera`.
 * ``geometry_msgs`` transforms and poses <-> 4x4 ``T_a_b`` matrices; ``nav_msgs/Path``.
 
@@ -24,7 +26,7 @@ import rospy
 from geometry_msgs.msg import Pose, PoseStamped, Quaternion, Transform, TransformStamped
 from nav_msgs.msg import MapMetaData, Path
 from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, PointField
 
 from segue.camera import PinholeCamera
 from segue.grid import GridGeometry, OccupancyGrid
@@ -535,6 +537,178 @@ def depth_from_msg(msg: Image) -> np.ndarray:
         d[a == 0] = np.nan
         return d
     raise ValueError(f"not a depth image: {msg.encoding!r} (32FC1 in m or 16UC1 in mm)")
+
+
+# ---------------------------------------------------------------------------------------------
+# sensor_msgs/CompressedImage: image_transport's "compressed" and "compressedDepth" formats
+# ---------------------------------------------------------------------------------------------
+#: compressed_depth_image_transport's header before the PNG: int32 format, float32 quant A, B
+_DEPTH_HEADER = np.dtype([("format", "<i4"), ("quant_a", "<f4"), ("quant_b", "<f4")])
+
+
+def _cv2():
+    import cv2  # python3-opencv (Debian) / OpenCV 4.2 on Noetic
+
+    return cv2
+
+
+def compressed_image_to_msg(array: np.ndarray, encoding: str, frame_id: str, stamp: rospy.Time,
+                            fmt: str = "jpeg", jpeg_quality: int = 90) -> CompressedImage:
+    """CompressedImage as compressed_image_transport writes it: colour is compressed as bgr8,
+    ``format`` is ``"<encoding>; <jpeg|png> compressed bgr8"`` (mono: ``... compressed mono8``)."""
+    cv2 = _cv2()
+    if fmt not in ("jpeg", "png"):
+        raise ValueError(f"format must be 'jpeg' or 'png', got {fmt!r}")
+    a = np.asarray(array)
+    if encoding in ("rgb8", "bgr8"):
+        bgr = a[:, :, ::-1] if encoding == "rgb8" else a
+        target = "bgr8"
+    elif encoding == "mono8":
+        bgr, target = a, "mono8"
+    else:
+        raise ValueError(f"compressed images of {encoding!r} are not written (rgb8, bgr8, mono8)")
+    params = [int(cv2.IMWRITE_JPEG_QUALITY), int(jpeg_quality)] if fmt == "jpeg" else []
+    ok, buf = cv2.imencode(".jpg" if fmt == "jpeg" else ".png", np.ascontiguousarray(bgr), params)
+    if not ok:
+        raise ValueError(f"OpenCV could not encode a {a.shape} image as {fmt}")
+    msg = CompressedImage()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = stamp
+    msg.format = f"{encoding}; {fmt} compressed {target}"
+    msg.data = buf.tobytes()
+    return msg
+
+
+def _compressed_bytes(msg: CompressedImage) -> np.ndarray:
+    data = msg.data
+    if isinstance(data, np.ndarray):
+        return data.view(np.uint8).reshape(-1)
+    return np.frombuffer(bytes(data) if not isinstance(data, (bytes, bytearray)) else data,
+                         dtype=np.uint8)
+
+
+def compressed_image_from_msg(msg: CompressedImage) -> np.ndarray:
+    """Decoded pixels of a JPEG or PNG CompressedImage: (H, W, 3) uint8 **RGB** for colour,
+    (H, W) for mono. Every ``format`` image_transport writes is read: ``"jpeg"`` / ``"png"``
+    (old drivers), ``"bgr8; jpeg compressed bgr8"``, ``"rgb8; png compressed bgr8"`` and so on.
+    ``compressedDepth`` messages are refused (see :func:`compressed_depth_from_msg`)."""
+    fmt = (msg.format or "").lower()
+    if "compresseddepth" in fmt:
+        raise ValueError(f"CompressedImage format {msg.format!r} is a depth image: subscribe it "
+                         "as depth (depth_image_transport: compressedDepth)")
+    if fmt and "jpeg" not in fmt and "jpg" not in fmt and "png" not in fmt:
+        raise ValueError(f"CompressedImage format {msg.format!r}: only JPEG and PNG are read")
+    raw = _compressed_bytes(msg)
+    if raw.size == 0:
+        raise ValueError("CompressedImage without data")
+    cv2 = _cv2()
+    img = cv2.imdecode(raw, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise ValueError(f"CompressedImage ({msg.format!r}, {raw.size} bytes) does not decode")
+    if img.ndim == 2:
+        return img
+    if img.dtype != np.uint8:
+        raise ValueError(f"CompressedImage decodes to {img.dtype} pixels, not 8-bit colour")
+    if img.shape[2] == 4:
+        img = img[:, :, :3]
+    return np.ascontiguousarray(img[:, :, ::-1])  # OpenCV decodes to BGR
+
+
+def compressed_rgb_from_msg(msg: CompressedImage) -> np.ndarray:
+    """(H, W, 3) uint8 RGB of a JPEG / PNG CompressedImage (mono is repeated to 3 channels)."""
+    a = compressed_image_from_msg(msg)
+    if a.ndim == 2:
+        if a.dtype != np.uint8:
+            raise ValueError(f"not a colour image: {a.dtype} mono CompressedImage")
+        return np.repeat(a[:, :, None], 3, axis=2)
+    return a
+
+
+def compressed_depth_to_msg(depth_m: np.ndarray, frame_id: str, stamp: rospy.Time,
+                            encoding: str = "32FC1", depth_max_m: float = 10.0,
+                            depth_quantization: float = 100.0) -> CompressedImage:
+    """CompressedImage as compressed_depth_image_transport writes it (PNG; the 12-byte header).
+
+    32FC1: inverse depth quantised to uint16 with its defaults (depth_max 10 m, quantisation
+    100), invalid / out-of-range pixels 0. 16UC1: the depth in mm as a 16-bit PNG."""
+    cv2 = _cv2()
+    d = np.asarray(depth_m, dtype=np.float32)
+    header = np.zeros(1, dtype=_DEPTH_HEADER)
+    if encoding == "32FC1":
+        qa = depth_quantization * (depth_quantization + 1.0)
+        qb = 1.0 - qa / depth_max_m
+        ok = np.isfinite(d) & (d > 0) & (d < depth_max_m)
+        inv = np.zeros(d.shape, np.uint16)
+        inv[ok] = (qa / d[ok] + qb).astype(np.uint16)
+        png = inv
+        header["quant_a"], header["quant_b"] = qa, qb
+    elif encoding == "16UC1":
+        mm = np.where(np.isfinite(d), np.round(d * 1000.0), 0.0)
+        png = np.clip(mm, 0, 65535).astype(np.uint16)
+    else:
+        raise ValueError(f"compressedDepth is 32FC1 or 16UC1, not {encoding!r}")
+    ok, buf = cv2.imencode(".png", png)
+    if not ok:
+        raise ValueError("OpenCV could not encode the depth PNG")
+    msg = CompressedImage()
+    msg.header.frame_id = frame_id
+    msg.header.stamp = stamp
+    msg.format = f"{encoding}; compressedDepth png"
+    msg.data = header.tobytes() + buf.tobytes()
+    return msg
+
+
+def compressed_depth_from_msg(msg: CompressedImage) -> np.ndarray:
+    """(H, W) float32 depth [m] of a compressedDepth CompressedImage (0 / invalid -> NaN).
+
+    ``format`` ``"32FC1; compressedDepth[ png]"`` (quantised inverse depth, decoded with the
+    header's quantisation parameters) or ``"16UC1; compressedDepth[ png]"`` (mm). RVL (newer
+    compressed_depth_image_transport) is refused with a clear error."""
+    fmt = msg.format or ""
+    enc = fmt.split(";")[0].strip()
+    if "compresseddepth" not in fmt.lower():
+        raise ValueError(f"CompressedImage format {fmt!r} is not compressedDepth")
+    if "rvl" in fmt.lower():
+        raise ValueError(f"CompressedImage format {fmt!r}: RVL is not supported (use png)")
+    raw = _compressed_bytes(msg)
+    n = _DEPTH_HEADER.itemsize
+    if raw.size <= n:
+        raise ValueError(f"compressedDepth message of {raw.size} bytes: no image after the "
+                         f"{n}-byte header")
+    header = np.frombuffer(raw[:n].tobytes(), dtype=_DEPTH_HEADER)[0]
+    cv2 = _cv2()
+    img = cv2.imdecode(np.ascontiguousarray(raw[n:]), cv2.IMREAD_UNCHANGED)
+    if img is None or img.ndim != 2 or img.dtype != np.uint16:
+        raise ValueError(f"compressedDepth ({fmt!r}): the PNG does not decode to 16-bit mono")
+    if enc == "32FC1":
+        qa, qb = float(header["quant_a"]), float(header["quant_b"])
+        out = np.full(img.shape, np.nan, np.float32)
+        ok = img > 0
+        out[ok] = qa / (img[ok].astype(np.float32) - qb)
+        return out
+    if enc in ("16UC1", "mono16"):
+        out = img.astype(np.float32) * 1e-3
+        out[img == 0] = np.nan
+        return out
+    raise ValueError(f"compressedDepth encoding {enc!r}: 32FC1 [m] or 16UC1 [mm] expected")
+
+
+def _is_compressed(msg) -> bool:
+    return getattr(msg, "_type", "") == "sensor_msgs/CompressedImage"
+
+
+def rgb_from_any(msg) -> np.ndarray:
+    """RGB of an Image or a CompressedImage (the semantic mapper takes either)."""
+    if _is_compressed(msg):
+        return compressed_rgb_from_msg(msg)
+    return rgb_from_msg(msg)
+
+
+def depth_from_any(msg) -> np.ndarray:
+    """Depth [m] of an Image (32FC1 / 16UC1) or a compressedDepth CompressedImage."""
+    if _is_compressed(msg):
+        return compressed_depth_from_msg(msg)
+    return depth_from_msg(msg)
 
 
 def camera_info_to_msg(camera: PinholeCamera, frame_id: str, stamp: rospy.Time) -> CameraInfo:

@@ -37,7 +37,7 @@ import rospy
 import tf2_ros
 from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg
 from rospy.numpy_msg import numpy_msg
-from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -53,11 +53,11 @@ from segue.ros.conversions import (
     camera_from_msg,
     class_map_to_msg,
     cloud_from_msg,
-    depth_from_msg,
+    depth_from_any,
     image_from_msg,
     json_safe,
     occupancy_from_msg,
-    rgb_from_msg,
+    rgb_from_any,
     score_grid_to_msg,
     transform_to_T,
 )
@@ -65,6 +65,9 @@ from segue.srv import LoadMap, LoadMapResponse, SaveMap, SaveMapResponse
 from segue.transforms import invert
 
 EXTRACTOR_NAMES = ("simulated", "dinov2")
+#: image_transport names read for the colour and the depth image (the topic gets "/<name>")
+IMAGE_TRANSPORTS = ("raw", "compressed")
+DEPTH_TRANSPORTS = ("raw", "compressedDepth")
 PROJECTION_SOURCES = ("lidar", "depth")
 #: file stem of a saved map inside its directory
 MAP_STEM = "semantic_map"
@@ -83,6 +86,13 @@ class SemanticMapperNodeConfig:
     projection: ProjectionConfig = field(default_factory=ProjectionConfig)
     map: SemanticMapConfig = field(default_factory=SemanticMapConfig)
     map_frame: str = "map"
+    #: colour image transport, as image_transport names it: "raw" (sensor_msgs/Image) or
+    #: "compressed" (CompressedImage, JPEG or PNG, on "<image topic>/compressed": the ZED 2i
+    #: wrapper's rgb/image_rect_color/compressed, and what bags are usually recorded with)
+    image_transport: str = "raw"
+    #: depth image transport: "raw" (32FC1 [m] or 16UC1 [mm]) or "compressedDepth"
+    #: (CompressedImage on "<depth topic>/compressedDepth", PNG)
+    depth_transport: str = "raw"
     sync_slop_s: float = 0.05  #: camera and cloud stamps may differ by this much [s]
     sync_queue_size: int = 10  #: messages per input kept for matching
     tf_timeout_s: float = 0.5  #: the worker waits this long for a transform [s, wall]
@@ -100,6 +110,12 @@ class SemanticMapperNodeConfig:
         check(self.projection_source in PROJECTION_SOURCES,
               f"projection_source must be one of {list(PROJECTION_SOURCES)}")
         check(bool(self.map_frame), "map_frame must not be empty")
+        check(self.image_transport in IMAGE_TRANSPORTS,
+              f"image_transport must be one of {list(IMAGE_TRANSPORTS)}, got "
+              f"{self.image_transport!r}")
+        check(self.depth_transport in DEPTH_TRANSPORTS,
+              f"depth_transport must be one of {list(DEPTH_TRANSPORTS)}, got "
+              f"{self.depth_transport!r}")
         check(self.sync_slop_s >= 0, "sync_slop_s must be >= 0")
         check(self.sync_queue_size >= 1, "sync_queue_size must be >= 1")
         check(self.tf_timeout_s >= 0, "tf_timeout_s must be >= 0")
@@ -127,6 +143,13 @@ def build_extractor(config: SemanticMapperNodeConfig):
     from segue.perception.dinov2 import Dinov2Config  # imports torch
 
     return create_extractor("dinov2", from_dict(Dinov2Config, config.dinov2, where="dinov2"))
+
+
+def transport_topic(base: str, transport: str) -> str:
+    """The topic of ``base`` over an image_transport: ``base`` resolved (remappings applied,
+    as image_transport resolves the base name), then ``/<transport>`` unless raw."""
+    resolved = rospy.resolve_name(base)
+    return resolved if transport == "raw" else f"{resolved}/{transport}"
 
 
 def resolve_dir(path: str) -> Path:
@@ -182,12 +205,14 @@ class SemanticMapperNode:
         self._map_sub = rospy.Subscriber("map", numpy_msg(OccupancyGridMsg), self._on_map,
                                          queue_size=1, buff_size=2 ** 24)
         big = 2 ** 24
-        inputs = [("image", "camera/rgb/image_raw", Image),
+        inputs = [("image", transport_topic("camera/rgb/image_raw", c.image_transport),
+                   CompressedImage if c.image_transport == "compressed" else Image),
                   ("info", "camera/rgb/camera_info", CameraInfo)]
         if c.projection_source == "lidar":
             inputs.append(("cloud", "velodyne_points", PointCloud2))
         if c.needs_ground_truth or c.projection_source == "depth":
-            inputs.append(("depth", "camera/depth/image_raw", Image))
+            inputs.append(("depth", transport_topic("camera/depth/image_raw", c.depth_transport),
+                           CompressedImage if c.depth_transport != "raw" else Image))
         if c.needs_ground_truth:
             inputs.append(("labels", "camera/labels", Image))
         subs = [message_filters.Subscriber(topic, cls, buff_size=big)
@@ -283,8 +308,8 @@ class SemanticMapperNode:
         depth_msg = named.get("depth")
         labels_msg = named.get("labels")
         try:
-            rgb = rgb_from_msg(image)
-            depth = depth_from_msg(depth_msg) if depth_msg is not None else None
+            rgb = rgb_from_any(image)  # Image or CompressedImage (JPEG / PNG)
+            depth = depth_from_any(depth_msg) if depth_msg is not None else None
             labels = image_from_msg(labels_msg) if labels_msg is not None else None
         except ValueError as exc:
             self.counters.fail("bad data")

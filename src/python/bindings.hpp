@@ -3,6 +3,15 @@
 
 #include <pybind11/pybind11.h>
 
+// Ubuntu 20.04 (ROS Noetic) ships pybind11 2.4, which names the module type py::module; 2.6
+// renamed it py::module_ (keeping the old name as an alias). scripts/check_py38.sh compiles
+// the bindings against 2.4.
+#if PYBIND11_VERSION_MAJOR == 2 && PYBIND11_VERSION_MINOR < 6
+namespace pybind11 {
+using module_ = module;
+}  // namespace pybind11
+#endif
+
 namespace segue::python {
 
 void def_grid_bindings(pybind11::module_& m);       // grid_bindings.cpp

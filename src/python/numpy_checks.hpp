@@ -24,7 +24,7 @@ py::array_t<T, py::array::c_style> require_array(const py::handle& obj, const ch
                                                  std::initializer_list<py::ssize_t> shape = {}) {
   if (!py::isinstance<py::array>(obj)) {
     throw py::value_error(std::string(name) + ": expected a numpy array, got " +
-                          std::string(py::str(py::type::of(obj).attr("__name__"))));
+                          std::string(Py_TYPE(obj.ptr())->tp_name));  // py::type: pybind11 >= 2.6
   }
   py::array arr = py::reinterpret_borrow<py::array>(obj);
   py::dtype want = py::dtype::of<T>();
