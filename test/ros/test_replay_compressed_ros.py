@@ -9,8 +9,8 @@ depth_transport:=compressedDepth labels_topic:=""): JPEG CompressedImage on
 
 A is replayed through ``replay.launch`` with the simulated extractor, B with ``extractor:=dinov2``
 (ViT-S/14 with random weights saved in the official layout, ``dinov2_input_size:=126``, so
-180x320 frames become 126x224: 9 x 16 patches) and ``image_transport:=compressed``, at a quarter
-of real time (0.15) so that the CPU forward mostly keeps up. Both project the same LiDAR points into the same
+180x320 frames become 126x224: 9 x 16 patches) and ``image_transport:=compressed``, at 0.15 x
+real time so that the CPU forward mostly keeps up. Both project the same LiDAR points into the same
 camera, so the map's coverage (known cells with a feature) depends on the geometry, not on the
 features. Stated tolerance: |coverage(B) - coverage(A)| <= 0.05, and at least half of B's frames
 fused (the rest are dropped while the extractor is busy, and counted).
