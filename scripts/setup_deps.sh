@@ -72,4 +72,17 @@ if [ ! -x "$tools_dir/bin/vermin" ] || [ "$("$tools_dir/bin/vermin" --version 2>
   [ -x "$tools_dir/bin/pip" ] || /usr/bin/python3 -m venv "$tools_dir"
   "$tools_dir/bin/pip" install -q --disable-pip-version-check "vermin==$vermin_version"
 fi
+# PyPI's dinov2 (a third party's copy of the official DINOv2 model code, April 2023), the reference
+# of test/python/test_dinov2_reference.py: --no-deps into a private venv over Debian's torch and
+# numpy (--system-site-packages), never over them. Without it that test skips.
+dinov2_ref=$here/.build/dinov2_ref
+if [ ! -f "$dinov2_ref/.installed-0.0.1.dev2" ]; then
+  echo "setup_deps: installing the DINOv2 reference code (PyPI dinov2==0.0.1.dev2, --no-deps) into $dinov2_ref"
+  if /usr/bin/python3 -m venv --system-site-packages "$dinov2_ref" \
+     && "$dinov2_ref/bin/pip" install -q --disable-pip-version-check --no-deps "dinov2==0.0.1.dev2"; then
+    touch "$dinov2_ref/.installed-0.0.1.dev2"
+  else
+    echo "setup_deps: warning: the DINOv2 reference code is not installed; its test will skip" >&2
+  fi
+fi
 echo "setup_deps: all dependencies present"

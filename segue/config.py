@@ -49,7 +49,7 @@ def from_dict(cls: type[T], values: Mapping[str, Any] | None, where: str = "") -
     hints = field_hints(cls)
     kwargs: dict[str, Any] = {}
     for name, value in values.items():
-        hint = hints.get(name)
+        hint = _unwrap_optional(hints.get(name))
         if dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
             kwargs[name] = from_dict(hint, value, f"{where}/{name}" if where else name)
         elif isinstance(value, list) and _is_tuple(hint):
@@ -66,8 +66,33 @@ _OPTIONAL = re.compile(r"^(?:typing\.)?Optional\[(.*)\]$")
 _TUPLE = re.compile(r"^(?:typing\.)?(?:tuple|Tuple)(?:\[.*\])?$")
 
 
+def _unwrap_optional(hint: Any) -> Any:
+    """X of ``Optional[X]`` / ``X | None``; other hints as they are."""
+    if typing.get_origin(hint) is typing.Union or type(hint).__name__ == "UnionType":
+        args = [a for a in typing.get_args(hint) if a is not type(None)]
+        if len(args) == 1:
+            return args[0]
+    return hint
+
+
 def _is_tuple(hint: Any) -> bool:
+    hint = _unwrap_optional(hint)
     return hint is tuple or typing.get_origin(hint) is tuple
+
+
+def _split_top_level(text: str, sep: str) -> list:
+    """``text`` split at ``sep`` outside brackets."""
+    parts, depth, start = [], 0, 0
+    for i, ch in enumerate(text):
+        if ch in "[(":
+            depth += 1
+        elif ch in "])":
+            depth -= 1
+        elif ch == sep and depth == 0:
+            parts.append(text[start:i])
+            start = i + 1
+    parts.append(text[start:])
+    return [p.strip() for p in parts]
 
 
 def _hint_from_string(annotation: str, namespace: dict) -> Any:
@@ -78,10 +103,9 @@ def _hint_from_string(annotation: str, namespace: dict) -> Any:
     m = _OPTIONAL.match(text)
     if m:
         text = m.group(1).strip()
-    if "|" in text and "[" not in text:  # "X | None"
-        parts = [p.strip() for p in text.split("|") if p.strip() != "None"]
-        if len(parts) == 1:
-            text = parts[0]
+    parts = [p for p in _split_top_level(text, "|") if p != "None"]  # "X | None"
+    if len(parts) == 1:
+        text = parts[0]
     if _TUPLE.match(text):
         return tuple
     try:

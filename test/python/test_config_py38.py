@@ -100,12 +100,16 @@ def test_every_config_dataclass_resolves_on_this_python():
                 default = (f.default if f.default is not dataclasses.MISSING
                            else f.default_factory() if f.default_factory is not dataclasses.MISSING
                            else None)
-                if dataclasses.is_dataclass(default):
+                if dataclasses.is_dataclass(default) and hints[f.name] is not typing.Any:
                     assert hints[f.name] is type(default), f"{obj.__name__}.{f.name}"
                 elif isinstance(default, tuple):
                     h = hints[f.name]
                     assert h is tuple or typing.get_origin(h) is tuple, f"{obj.__name__}.{f.name}"
-            from_dict(obj, {})  # the defaults are valid
+            required = [f.name for f in dataclasses.fields(obj) if f.init
+                        and f.default is dataclasses.MISSING
+                        and f.default_factory is dataclasses.MISSING]
+            if not required:
+                from_dict(obj, {})  # the defaults are valid
             seen += 1
     assert seen >= 10, f"only {seen} Config dataclasses found"
 
