@@ -23,8 +23,8 @@ is the answer.) ``iterations`` counts sampling rounds including the uniform one:
 """
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Callable  # subscripted at run time (aliases): collections.abc on 3.9+ only
 
 import numpy as np
 

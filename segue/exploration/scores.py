@@ -16,9 +16,12 @@ a handful of cells neither attract the robot nor keep the exploration from termi
 """
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import (
+    Any,
+    Callable,  # subscripted at run time (aliases): collections.abc on 3.9+ only
+    Protocol,
+)
 
 import numpy as np
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from collections.abc import Callable
+from typing import Callable  # subscripted at run time (aliases): collections.abc on 3.9+ only
 
 import actionlib
 import numpy as np

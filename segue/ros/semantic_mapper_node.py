@@ -4,8 +4,11 @@ Inputs, synchronised by ``message_filters.ApproximateTimeSynchronizer``: the cam
 (``camera/rgb/image_raw``), its ``camera/rgb/camera_info``, the LiDAR cloud
 (``velodyne_points``), and, when the extractor needs them (``simulated``), the depth image
 (``camera/depth/image_raw``, 32FC1 [m] or 16UC1 [mm]) and the ground-truth label image
-(``camera/labels``). Poses come from tf2 (``map_frame`` <- camera frame at the image's stamp,
-``map_frame`` <- cloud frame at the cloud's stamp), the grid from ``map`` (the occupancy mapper's
+(``camera/labels``). With ``image_transport: compressed`` the image is a CompressedImage (JPEG or
+PNG) on ``<image topic>/compressed``, with ``depth_transport: compressedDepth`` the depth on
+``<depth topic>/compressedDepth``, as image_transport names them (the ZED 2i wrapper publishes
+both; bags are usually recorded so). Poses come from tf2 (``map_frame`` <- camera frame at the
+image's stamp, ``map_frame`` <- cloud frame at the cloud's stamp), the grid from ``map`` (the occupancy mapper's
 OccupancyGrid: the semantic map is kept aligned with it, growing as it grows).
 
 Per set: the chosen extractor (``segue.perception``) gives patch features, the LiDAR points (or
