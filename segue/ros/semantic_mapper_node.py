@@ -8,8 +8,8 @@ Inputs, synchronised by ``message_filters.ApproximateTimeSynchronizer``: the cam
 PNG) on ``<image topic>/compressed``, with ``depth_transport: compressedDepth`` the depth on
 ``<depth topic>/compressedDepth``, as image_transport names them (the ZED 2i wrapper publishes
 both; bags are usually recorded so). Poses come from tf2 (``map_frame`` <- camera frame at the
-image's stamp, ``map_frame`` <- cloud frame at the cloud's stamp), the grid from ``map`` (the occupancy mapper's
-OccupancyGrid: the semantic map is kept aligned with it, growing as it grows).
+image's stamp, ``map_frame`` <- cloud frame at the cloud's stamp), the grid from ``map`` (the
+occupancy mapper's OccupancyGrid: the semantic map is kept aligned with it, growing as it grows).
 
 Per set: the chosen extractor (``segue.perception``) gives patch features, the LiDAR points (or
 the depth pixels, ``projection_source: depth``) are projected into them
