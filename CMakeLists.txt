@@ -9,6 +9,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)  # -std=c++17, not gnu++17: what Ubuntu 20.04's gcc 9 builds too
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 option(SEGUE_NATIVE "Compile the core with -march=native (not for binaries shipped elsewhere)" OFF)
 
