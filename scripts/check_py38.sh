@@ -26,7 +26,7 @@ vermin_bin=${SEGUE_TOOLS_DIR:-$repo/.build/tools}/bin/vermin
 pins=(
   numpy==1.17.4 scipy==1.3.3 PyYAML==5.3.1 matplotlib==3.1.2 opencv-python-headless==4.2.0.34
   Pillow==7.0.0 pybind11==2.4.3 pycollada==0.7.1 tqdm==4.30.0 threadpoolctl==2.1.0
-  psutil==5.5.1
+  psutil==5.5.1 lxml==4.5.0
   # the test tools only (not run-time dependencies)
   "pytest==8.3.5" "hypothesis==6.113.0"
 )

@@ -245,8 +245,9 @@ def sweeps_figure(rows, worlds: Sequence[str], tables: Sequence[Table], path: st
                                 alpha=1.0 if wi == 0 else 0.6,
                                 linestyle="-" if wi == 0 else "--",
                                 label=f"{DISPLAY_NAMES.get(m, m)}, {WORLD_DISPLAY.get(w, w)}")
-                    ax.set_xticks(xs, [r.config.setting for r in trows], rotation=20,
-                                  fontsize=8)
+                    ax.set_xticks(xs)  # labels separately: matplotlib 3.1 (Noetic)
+                    ax.set_xticklabels([r.config.setting for r in trows], rotation=20,
+                                       fontsize=8)
             ax.set_ylabel(label)
             ax.set_title(f"Table {t.table_id}: {t.title}", fontsize=10)
             ax.grid(alpha=0.3)

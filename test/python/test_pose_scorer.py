@@ -196,7 +196,7 @@ def test_bad_input_raises_value_error_naming_the_argument():
         ({"score_grid": np.full_like(score, np.nan)}, "score_grid"),
     ]
     for change, name in cases:
-        args = {"score_grid": score, "converged": converged, "poses": poses} | change
+        args = {"score_grid": score, "converged": converged, "poses": poses, **change}
         with pytest.raises(ValueError, match=name):
             scorer.score(occupancy, **args)
     with pytest.raises(ValueError, match="occupancy"):
