@@ -28,6 +28,11 @@
        LiDAR points; on the robot) -->
   <arg name="projection_source" default="depth"/>
 
+  <!-- the address every node of this launch binds and advertises: loopback unless ROS_IP is set
+       (a ROS 1 master and its nodes take commands from anyone who can reach them) -->
+  <arg name="ros_ip" default="$(optenv ROS_IP 127.0.0.1)"/>
+  <env name="ROS_IP" value="$(arg ros_ip)"/>
+
   <param name="use_sim_time" value="true"/>
 
   <node pkg="segue" type="sim" name="sim" output="screen" required="true">

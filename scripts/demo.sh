@@ -11,8 +11,11 @@ out=${SEGUE_DEMO_OUT:-$repo/out/demo-$(date +%Y%m%d-%H%M%S)}
 mkdir -p "$out"
 out=$(cd "$out" && pwd)
 log=$out/demo.log
-port=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("", 0)); print(s.getsockname()[1])')
-export ROS_MASTER_URI=http://localhost:$port
+port=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+# loopback only: the master and every node bind 127.0.0.1, nothing listens on the network
+export ROS_IP=127.0.0.1
+unset ROS_HOSTNAME
+export ROS_MASTER_URI=http://127.0.0.1:$port
 export ROS_HOME=${ROS_HOME:-$repo/.build/ros_home}
 wall_limit=${SEGUE_DEMO_WALL_S:-480}
 

@@ -10,6 +10,9 @@ results=$ws/build/test_results
 rm -rf "$results"
 mkdir -p "$results/segue"
 failures=()
+# rostest's master and nodes bind loopback only (ROS 1 is unauthenticated)
+export ROS_IP=127.0.0.1
+unset ROS_HOSTNAME
 
 section() { echo; echo "==================== $* ===================="; }
 

@@ -16,6 +16,7 @@ y), so it overlays the PGM.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -87,66 +88,194 @@ def _fail(path: Path, msg: str) -> MapFileError:
     return MapFileError(f"{path}: {msg}")
 
 
+#: bounds on what a map file may ask for (checked before any array is read or allocated)
+MAX_GRID_SIDE_CELLS = 100_000  #: width or height of the grid (5 km at 0.05 m)
+MAX_GRID_CELLS = 64_000_000  #: width x height (the window's per-cell arrays)
+MAX_LATTICE_COORD = 1_000_000  #: |lattice coordinate| of the window and of every stored cell
+MAX_STORED_CELLS = 64_000_000
+MAX_HEADER_CHARS = 1_000_000
+MAX_EXPANSION = 64  #: a compressed array may expand at most this much
+#: the arrays of a map file: dtype and shape (n = num_cells, d = feature_dim)
+_ARRAYS = {"features": (np.float16, 2), "gx": (np.int32, 1), "gy": (np.int32, 1),
+           "weight": (np.float32, 1), "score": (np.float32, 1), "classes": (np.int16, 1),
+           "converged": (np.uint8, 1)}
+#: header keys load_semantic_map needs, with the JSON types they must have
+_HEADER_KEYS = {"format": (str,), "version": (int,), "resolution_m": (int, float),
+                "origin_x_m": (int, float), "origin_y_m": (int, float), "width": (int,),
+                "height": (int,), "window_origin_gx": (int,), "window_origin_gy": (int,),
+                "feature_dim": (int,), "num_classes": (int,), "head_checksum": (str, int),
+                "num_cells": (int,)}
+
+
+def _read_member(zf, npz_path: Path, key: str, check) -> np.ndarray:
+    """Array ``key`` of an open npz (a ZipFile), its npy header checked by ``check(dtype,
+    shape)`` (a message or None) before the data is read, so that a header cannot make the
+    reader allocate more than the map header allows."""
+    import zipfile
+
+    try:
+        info = zf.getinfo(key + ".npy")
+    except KeyError:
+        raise _fail(npz_path, f"array {key!r} is missing") from None
+    try:
+        with zf.open(info) as f:
+            version = np.lib.format.read_magic(f)
+            if version == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+            elif version == (2, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+            else:
+                raise _fail(npz_path, f"array {key!r}: unsupported npy version {version}")
+            if dtype.hasobject:
+                raise _fail(npz_path, f"array {key!r} holds Python objects")
+            problem = check(dtype, tuple(shape))
+            if problem:
+                raise _fail(npz_path, f"array {key!r} {problem}")
+            count = int(np.prod(shape, dtype=np.int64))
+            nbytes = count * dtype.itemsize
+            if nbytes > info.file_size:
+                raise _fail(npz_path, f"array {key!r} claims {nbytes} bytes, its zip member "
+                                      f"holds {info.file_size}")
+            if info.compress_type != zipfile.ZIP_STORED and \
+                    nbytes > MAX_EXPANSION * info.compress_size + 2 ** 20:
+                raise _fail(npz_path, f"array {key!r} expands from {info.compress_size} to "
+                                      f"{nbytes} bytes (more than {MAX_EXPANSION}x)")
+            raw = f.read(nbytes)
+    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+        if isinstance(exc, MapFileError):
+            raise
+        raise _fail(npz_path, f"cannot read array {key!r}: {exc}") from exc
+    if len(raw) != count * dtype.itemsize:
+        raise _fail(npz_path, f"array {key!r} is truncated ({len(raw)} of "
+                              f"{count * dtype.itemsize} bytes)")
+    a = np.frombuffer(raw, dtype=dtype, count=count)
+    return a.reshape(shape, order="F" if fortran else "C")
+
+
+def _check_header(npz_path: Path, header) -> dict:
+    """The header as a dict, every key load_semantic_map uses present, typed and in bounds."""
+    if not isinstance(header, dict):
+        raise _fail(npz_path, f"header is a JSON {type(header).__name__}, not an object")
+    missing = [k for k in _HEADER_KEYS if k not in header]
+    if header.get("format") != FORMAT or header.get("version") != VERSION:
+        raise _fail(npz_path, f"not a {FORMAT} v{VERSION} file (format "
+                              f"{header.get('format')!r}, version {header.get('version')!r})")
+    if missing:
+        raise _fail(npz_path, f"header lacks {', '.join(missing)}")
+    for key, types in _HEADER_KEYS.items():
+        v = header[key]
+        if isinstance(v, bool) or not isinstance(v, types):
+            raise _fail(npz_path, f"header {key} = {v!r} is not a "
+                                  f"{' or '.join(t.__name__ for t in types)}")
+    for key in ("resolution_m", "origin_x_m", "origin_y_m"):
+        if not math.isfinite(header[key]):
+            raise _fail(npz_path, f"header {key} = {header[key]!r} is not finite")
+    if not header["resolution_m"] > 0:
+        raise _fail(npz_path, f"header resolution_m = {header['resolution_m']} is not > 0")
+    w, h = header["width"], header["height"]
+    if not (0 <= w <= MAX_GRID_SIDE_CELLS and 0 <= h <= MAX_GRID_SIDE_CELLS) \
+            or w * h > MAX_GRID_CELLS:
+        raise _fail(npz_path, f"grid of {w} x {h} cells is out of bounds (at most "
+                              f"{MAX_GRID_SIDE_CELLS} a side and {MAX_GRID_CELLS} cells)")
+    for key in ("window_origin_gx", "window_origin_gy"):
+        if abs(header[key]) > MAX_LATTICE_COORD:
+            raise _fail(npz_path, f"header {key} = {header[key]} is more than "
+                                  f"{MAX_LATTICE_COORD} cells from the lattice origin")
+    n = header["num_cells"]
+    if not 0 <= n <= MAX_STORED_CELLS:
+        raise _fail(npz_path, f"header num_cells = {n} is out of bounds (0..{MAX_STORED_CELLS})")
+    if not 0 < header["feature_dim"] <= 65536:
+        raise _fail(npz_path, f"header feature_dim = {header['feature_dim']} is out of bounds")
+    return header
+
+
 def load_semantic_map(path: str | Path, head: LinearHead,
                       config: SemanticMapConfig | None = None) -> SemanticMap:
     """Read a map written by :func:`save_semantic_map` for ``head``.
 
-    Raises :class:`MapFileError` if the file is missing or malformed, or the header's feature dim
-    or head checksum differs from ``head``'s.
+    Raises :class:`MapFileError` (naming the problem) if the file is missing or malformed (a
+    header that is not an object, lacks a key or has a value out of bounds; an array of the
+    wrong dtype or shape; cell coordinates far off the lattice), or the header's feature dim or
+    head checksum differs from ``head``'s. Only the known arrays are read, each after its npy
+    header was checked against the map header, so a file cannot make the reader allocate more
+    than the header's bounds allow.
     """
+    import zipfile
+
     npz_path = _stem(path).with_suffix(".npz")
     if not npz_path.is_file():
         raise MapFileError(f"semantic map file {str(npz_path)!r} not found")
     try:
-        with np.load(npz_path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except Exception as exc:
+        zf = zipfile.ZipFile(npz_path)
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
         raise _fail(npz_path, f"cannot read: {exc}") from exc
-    if "header" not in data:
-        raise _fail(npz_path, "no header")
-    try:
-        header = json.loads(str(data["header"]))
-    except json.JSONDecodeError as exc:
-        raise _fail(npz_path, f"header is not JSON: {exc}") from exc
-    if header.get("format") != FORMAT or header.get("version") != VERSION:
-        raise _fail(npz_path, f"not a {FORMAT} v{VERSION} file (format "
-                              f"{header.get('format')!r}, version {header.get('version')!r})")
-    if header["feature_dim"] != head.feature_dim:
-        raise _fail(npz_path, f"made with {header['feature_dim']}-dim features "
-                              f"(extractor {header.get('extractor')!r}), the head takes "
-                              f"{head.feature_dim}")
-    if header["num_classes"] != head.num_classes:
-        raise _fail(npz_path, f"made with a {header['num_classes']}-class head, this one has "
-                              f"{head.num_classes}")
-    if header["head_checksum"] != head.checksum:
-        raise _fail(npz_path, f"made with another head ({header.get('head_name')!r}, checksum "
-                              f"{header['head_checksum']}) than the one given ({head.name!r}, "
-                              f"checksum {head.checksum})")
-    n = int(header["num_cells"])
-    want = {"features": (np.float16, (n, head.feature_dim)), "gx": (np.int32, (n,)),
-            "gy": (np.int32, (n,)), "weight": (np.float32, (n,)), "score": (np.float32, (n,)),
-            "classes": (np.int16, (n,)), "converged": (np.uint8, (n,))}
-    for key, (dtype, shape) in want.items():
-        a = data.get(key)
-        if a is None or a.dtype != dtype or a.shape != shape:
-            got = "missing" if a is None else f"{a.dtype} {a.shape}"
-            raise _fail(npz_path, f"array {key!r} should be {np.dtype(dtype)} {shape}, got {got}")
-        data[key] = np.ascontiguousarray(a)
+    with zf:
+        if "header.npy" not in zf.namelist():
+            raise _fail(npz_path, "no header")
+
+        def header_ok(dtype, shape):
+            if shape != () or dtype.kind not in "US":
+                return f"should be a string, got {dtype} {shape}"
+            if dtype.itemsize > 4 * MAX_HEADER_CHARS:
+                return f"is longer than {MAX_HEADER_CHARS} characters"
+            return None
+
+        raw = _read_member(zf, npz_path, "header", header_ok)
+        try:
+            text = raw.reshape(()).item()
+            text = text.decode("utf-8") if isinstance(text, bytes) else str(text)
+            header = json.loads(text)
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise _fail(npz_path, f"header is not JSON: {exc}") from exc
+        header = _check_header(npz_path, header)
+        if header["feature_dim"] != head.feature_dim:
+            raise _fail(npz_path, f"made with {header['feature_dim']}-dim features "
+                                  f"(extractor {header.get('extractor')!r}), the head takes "
+                                  f"{head.feature_dim}")
+        if header["num_classes"] != head.num_classes:
+            raise _fail(npz_path, f"made with a {header['num_classes']}-class head, this one has "
+                                  f"{head.num_classes}")
+        if header["head_checksum"] != head.checksum:
+            raise _fail(npz_path, f"made with another head ({header.get('head_name')!r}, "
+                                  f"checksum {header['head_checksum']}) than the one given "
+                                  f"({head.name!r}, checksum {head.checksum})")
+        n = header["num_cells"]
+        data = {}
+        for key, (dtype, ndim) in _ARRAYS.items():
+            shape = (n, head.feature_dim) if ndim == 2 else (n,)
+
+            def ok(got_dtype, got_shape, dtype=dtype, shape=shape):
+                if got_dtype != np.dtype(dtype) or got_shape != shape:
+                    return f"should be {np.dtype(dtype)} {shape}, got {got_dtype} {got_shape}"
+                return None
+
+            data[key] = np.ascontiguousarray(_read_member(zf, npz_path, key, ok))
+    wx, wy = header["window_origin_gx"], header["window_origin_gy"]
     if n:
+        for key, w0 in (("gx", wx), ("gy", wy)):
+            far = np.abs(data[key].astype(np.int64) - w0)
+            if int(far.max()) > MAX_LATTICE_COORD:
+                i = int(np.argmax(far))
+                raise _fail(npz_path, f"stored cell {i} has {key} = {int(data[key][i])}, more "
+                                      f"than {MAX_LATTICE_COORD} cells from the window "
+                                      f"({key[1]} = {w0})")
         keys = data["gx"].astype(np.int64) << 32 | (data["gy"].astype(np.int64) & 0xFFFFFFFF)
         if np.unique(keys).size != n:
             raise _fail(npz_path, "two stored cells share a lattice position")
         if not np.isfinite(data["features"].astype(np.float32)).all():
             raise _fail(npz_path, "features hold NaN/Inf")
-    geometry = GridGeometry(int(header["width"]), int(header["height"]),
-                            float(header["resolution_m"]), float(header["origin_x_m"]),
-                            float(header["origin_y_m"]))
-    smap = SemanticMap(geometry, head, config, extractor_name=header.get("extractor", ""))
+        for key in ("weight", "score"):
+            if not np.isfinite(data[key]).all():
+                raise _fail(npz_path, f"{key} holds NaN/Inf")
     try:
-        smap._restore(data, (int(header["window_origin_gx"]), int(header["window_origin_gy"])),
-                      geometry)
-    except ValueError as exc:
-        raise _fail(npz_path, str(exc)) from exc
+        geometry = GridGeometry(header["width"], header["height"],
+                                float(header["resolution_m"]), float(header["origin_x_m"]),
+                                float(header["origin_y_m"]))
+        smap = SemanticMap(geometry, head, config,
+                           extractor_name=str(header.get("extractor", "")))
+        smap._restore(data, (wx, wy), geometry)
+    except (ValueError, MemoryError) as exc:
+        raise _fail(npz_path, str(exc) or type(exc).__name__) from exc
     return smap
 
 

@@ -555,8 +555,43 @@ def camera_info_to_msg(camera: PinholeCamera, frame_id: str, stamp: rospy.Time) 
     return msg
 
 
+#: the largest image side a camera_info or image may claim [px] (16K video is 15360 wide)
+MAX_IMAGE_SIDE_PX = 32768
+
+
+def validate_camera_info(msg: CameraInfo) -> None:
+    """ValueError naming the problem when a CameraInfo cannot describe a camera: a size of 0 or
+    past :data:`MAX_IMAGE_SIDE_PX`, K not 9 finite numbers, fx or fy not > 0, a non-finite
+    principal point or distortion coefficient."""
+    w, h = int(msg.width), int(msg.height)
+    if not (0 < w <= MAX_IMAGE_SIDE_PX and 0 < h <= MAX_IMAGE_SIDE_PX):
+        raise ValueError(f"camera_info: size {w} x {h} px is not in 1..{MAX_IMAGE_SIDE_PX}")
+    K = np.asarray(msg.K, dtype=np.float64).reshape(-1)
+    if K.size != 9:
+        raise ValueError(f"camera_info: K has {K.size} values, not 9")
+    names = ("fx", "K[1]", "cx", "K[3]", "fy", "cy", "K[6]", "K[7]", "K[8]")
+    bad = [f"{n} = {v}" for n, v in zip(names, K) if not np.isfinite(v)]
+    if bad:
+        raise ValueError(f"camera_info: non-finite intrinsics: {', '.join(bad)}")
+    if not (K[0] > 0 and K[4] > 0):
+        raise ValueError(f"camera_info: fx = {K[0]} and fy = {K[4]} must be > 0")
+    D = np.asarray(msg.D, dtype=np.float64).reshape(-1)
+    bad = [f"D[{i}] = {v}" for i, v in enumerate(D) if not np.isfinite(v)]
+    if bad:
+        raise ValueError(f"camera_info: non-finite distortion: {', '.join(bad)}")
+
+
+def check_image_size(msg: Image, camera: PinholeCamera, what: str = "image") -> None:
+    """ValueError when an Image's size differs from its camera's (``what`` names the image)."""
+    if (int(msg.width), int(msg.height)) != (camera.width, camera.height):
+        raise ValueError(f"{what} is {msg.width} x {msg.height} px, camera_info says "
+                         f"{camera.width} x {camera.height}")
+
+
 def camera_from_msg(msg: CameraInfo) -> PinholeCamera:
-    """PinholeCamera of a CameraInfo (K and D; ValueError for zero or invalid intrinsics)."""
+    """PinholeCamera of a CameraInfo (K and D; ValueError for zero, non-finite or otherwise
+    invalid intrinsics, see :func:`validate_camera_info`)."""
+    validate_camera_info(msg)
     d = tuple(float(v) for v in msg.D)
     if len(d) not in (0, 4, 5, 8):  # some drivers send 14 (rational + thin prism): keep 8
         d = d[:8] if len(d) > 8 else (d + (0.0,) * 5)[:5]

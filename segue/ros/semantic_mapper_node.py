@@ -51,6 +51,7 @@ from segue.msg import ClassMap, MapMetrics, ScoreGrid
 from segue.ros.conversions import (
     SemanticGrids,
     camera_from_msg,
+    check_image_size,
     class_map_to_msg,
     cloud_from_msg,
     depth_from_msg,
@@ -93,6 +94,9 @@ class SemanticMapperNodeConfig:
     save_on_shutdown: str = ""  #: directory the map is written to on shutdown; "" = none
     load_map: str = ""  #: a saved map to start from (its .npz or directory); "" = empty map
     stats_period_s: float = 30.0  #: wall time between progress lines in the log [s]
+    #: relative map paths (services, checkpoint_dir, load_map, save_on_shutdown) may leave
+    #: ROS_HOME through ".."; absolute paths are always taken as given
+    allow_paths_outside_ros_home: bool = False
 
     def __post_init__(self) -> None:
         check(self.extractor in EXTRACTOR_NAMES,
@@ -129,12 +133,24 @@ def build_extractor(config: SemanticMapperNodeConfig):
     return create_extractor("dinov2", from_dict(Dinov2Config, config.dinov2, where="dinov2"))
 
 
-def resolve_dir(path: str) -> Path:
-    """``path`` as given if absolute, else under ROS_HOME (~/.ros), like roslaunch's cwd."""
+def resolve_dir(path: str, allow_outside: bool = False) -> Path:
+    """``path`` as given if absolute, else under ROS_HOME (~/.ros), like roslaunch's cwd.
+
+    A relative path is resolved (``..``, symbolic links) and must stay inside ROS_HOME unless
+    ``allow_outside``: ValueError naming both otherwise (``../../etc`` from a service call)."""
     p = Path(path).expanduser()
     if p.is_absolute():
         return p
-    return Path(os.environ.get("ROS_HOME", str(Path.home() / ".ros"))) / p
+    home = Path(os.environ.get("ROS_HOME", str(Path.home() / ".ros")))
+    full = home / p
+    if allow_outside:
+        return full
+    real_home, real = home.resolve(), full.resolve()
+    if real != real_home and real_home not in real.parents:
+        raise ValueError(f"relative path {path!r} resolves to {real}, outside ROS_HOME "
+                         f"({real_home}); give an absolute path, or set "
+                         f"allow_paths_outside_ros_home")
+    return real
 
 
 @dataclass
@@ -253,6 +269,26 @@ class SemanticMapperNode:
                                      rospy.Duration(self.config.tf_timeout_s))
         return transform_to_T(t.transform)
 
+    def _checked_camera(self, named: dict):
+        """The set's camera, or None after a counted, logged drop: a camera_info that cannot be
+        a camera ("bad camera_info"), or an image whose size is not the camera's ("image size",
+        whatever the extractor: features would be projected through the wrong pixels)."""
+        try:
+            camera = camera_from_msg(named["info"])
+        except ValueError as exc:
+            self.counters.fail("bad camera_info")
+            rospy.logwarn_throttle(5.0, f"semantic_mapper: set dropped: {exc}")
+            return None
+        try:
+            for key in ("image", "depth", "labels"):
+                if named.get(key) is not None:
+                    check_image_size(named[key], camera, key)
+        except ValueError as exc:
+            self.counters.fail("image size")
+            rospy.logwarn_throttle(5.0, f"semantic_mapper: set dropped: {exc}")
+            return None
+        return camera
+
     def process(self, msgs) -> bool:
         """Extract, project and fuse one synchronised set; publish. False when it was dropped."""
         c = self.config
@@ -264,8 +300,10 @@ class SemanticMapperNode:
         if occupancy is None or occupancy.geometry.size == 0:
             self.counters.fail("no map yet")
             return False
+        camera = self._checked_camera(named)
+        if camera is None:
+            return False
         try:
-            camera = camera_from_msg(info)
             T_map_cam = self._lookup(image.header.frame_id, image.header.stamp)
             cloud = named.get("cloud")
             T_map_lidar = points = None
@@ -399,7 +437,7 @@ class SemanticMapperNode:
         ``semantic_map_classes.png`` and ``map_metrics.json``. Returns the files."""
         from segue.mapping.io import save_semantic_map
 
-        d = resolve_dir(str(directory))
+        d = resolve_dir(str(directory), self.config.allow_paths_outside_ros_home)
         with self._map_lock:
             if self.smap is None:
                 raise RuntimeError("nothing to save yet: no frame has been fused")
@@ -419,7 +457,7 @@ class SemanticMapperNode:
         return files
 
     def _load(self, path: str) -> SemanticMap:
-        p = resolve_dir(path)
+        p = resolve_dir(path, self.config.allow_paths_outside_ros_home)
         if p.is_dir():
             p = p / f"{MAP_STEM}.npz"
         smap = SemanticMap.load(p, self.head, self.config.map)
@@ -463,7 +501,7 @@ class SemanticMapperNode:
         move atomic), so a crash while writing never leaves a half-written checkpoint file."""
         import shutil
 
-        final = resolve_dir(directory)
+        final = resolve_dir(directory, self.config.allow_paths_outside_ros_home)
         partial = final.with_name(final.name + ".partial")
         try:
             files = self.save(partial)

@@ -121,12 +121,19 @@ class ClassTable:
         """The same rules with another default class."""
         return ClassTable(self.rules, _rule("", class_name, obstacle))
 
-    def lookup(self, names: list[str] | tuple[str, ...]) -> ClassMatch:
-        """Class for a surface whose names are given from most to least specific."""
+    def lookup(self, names: list[str] | tuple[str, ...],
+               obstacles_only: bool = False) -> ClassMatch:
+        """Class for a surface whose names are given from most to least specific.
+
+        ``obstacles_only`` skips the non-obstacle rules (floor, ceiling, rug): the class of a
+        surface whose geometry says it stands up (:func:`standing_triangles`) although its name
+        matched a floor-like rule first (AWS's ``..._floor_01_walls``)."""
         for name in names:
             if not name:
                 continue
             for rule in self.rules:
+                if obstacles_only and not rule.obstacle:
+                    continue
                 if rule.matches(name):
                     return ClassMatch(rule.class_index, rule.class_name, rule.obstacle,
                                       rule.pattern, name)
@@ -157,3 +164,32 @@ def class_colors() -> np.ndarray:
         v = 0.65 + 0.3 * ((i * 3) % 4) / 3.0
         out[i] = np.round(np.array(colorsys.hsv_to_rgb(h, s, v)) * 255.0)
     return out
+
+
+#: a triangle whose unit normal has |n_z| below this stands up (a wall face, 60+ degrees steep)
+STANDING_MAX_ABS_NZ = 0.5
+#: standing triangles of one surface that together span at least this height [m] are a wall (or
+#: another obstacle), whatever the surface is called; lower ones (a slab's or a rug's edges,
+#: a step in a floor) keep the name's class
+STANDING_MIN_HEIGHT_M = 0.5
+
+
+def standing_triangles(tris: np.ndarray, min_height_m: float = STANDING_MIN_HEIGHT_M,
+                       max_abs_nz: float = STANDING_MAX_ABS_NZ) -> np.ndarray:
+    """(T,) bool: the triangles (T, 3, 3) [m, z up] that stand up as walls do: steep faces
+    (|n_z| < ``max_abs_nz``) when the steep faces together span ``min_height_m`` or more in z.
+    All False for a flat or thin surface (a floor plane, a slab, a rug)."""
+    tris = np.asarray(tris, dtype=np.float64).reshape(-1, 3, 3)
+    if len(tris) == 0:
+        return np.zeros(0, dtype=bool)
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    norm = np.linalg.norm(n, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nz = np.abs(n[:, 2]) / norm
+    steep = (norm > 0) & (nz < max_abs_nz)
+    if not steep.any():
+        return steep
+    z = tris[steep][:, :, 2]
+    if float(z.max() - z.min()) < min_height_m:
+        return np.zeros(len(tris), dtype=bool)
+    return steep

@@ -31,13 +31,17 @@ import numpy as np
 
 from segue.grid import FREE, OCCUPIED, GridGeometry, OccupancyGrid
 from segue.sim import meshes
-from segue.sim.classes import DATA_DIR, ClassTable, default_table
+from segue.sim.classes import DATA_DIR, ClassTable, default_table, standing_triangles
 from segue.transforms import make_T, pose_to_T
 
 log = logging.getLogger(__name__)
 
 MODEL_PATH_ENV = "GAZEBO_MODEL_PATH"
 MAX_NESTING = 16  #: deeper model/include nesting is ignored (and warned about)
+#: the most cells a slice of the world (the simulator's collision grid) may have: 100 M cells
+#: are 200 m x 200 m at 0.02 m (about 200 MB while slicing); a world whose obstacles lie farther
+#: apart raises WorldError with its extent instead of allocating gigabytes
+MAX_SLICE_CELLS = 100_000_000
 
 
 class WorldError(ValueError):
@@ -143,8 +147,33 @@ class World:
         if geometry is None:
             geometry = _band_geometry(self.triangle_vertices(mask), z_min_m, z_max_m,
                                       resolution_m, padding_m)
+        if geometry.size > MAX_SLICE_CELLS:
+            raise WorldError(self._too_large(geometry, mask, z_min_m, z_max_m))
         occ = slice_mask(self.vertices, self.triangles, mask, z_min_m, z_max_m, geometry)
-        return OccupancyGrid(np.where(occ, OCCUPIED, FREE).astype(np.int8), geometry)
+        return OccupancyGrid(np.where(occ, np.int8(OCCUPIED), np.int8(FREE)), geometry)
+
+    def _too_large(self, geometry: GridGeometry, mask: np.ndarray, z_min_m: float,
+                   z_max_m: float) -> str:
+        """Why a slice grid is refused: its extent, its size, and the models at its edges."""
+        g = geometry
+        w_m, h_m = g.width * g.resolution_m, g.height * g.resolution_m
+        tris = self.triangle_vertices(mask)
+        band = (tris[:, :, 2].max(axis=1) >= z_min_m) & (tris[:, :, 2].min(axis=1) <= z_max_m)
+        idx = np.flatnonzero(mask)[band]
+        edge_models = []
+        if len(idx):
+            centre = tris[band][:, :, :2].mean(axis=1)
+            for k in (np.argmin(centre[:, 0]), np.argmax(centre[:, 0]),
+                      np.argmin(centre[:, 1]), np.argmax(centre[:, 1])):
+                name = self.models[int(self.tri_model[idx[k]])].name if self.models else "?"
+                if name not in edge_models:
+                    edge_models.append(name)
+        return (f"world {self.name!r}: the obstacles between z = {z_min_m} and {z_max_m} m span "
+                f"{w_m:.1f} m x {h_m:.1f} m (x {g.origin_x_m:.1f}..{g.origin_x_m + w_m:.1f}, "
+                f"y {g.origin_y_m:.1f}..{g.origin_y_m + h_m:.1f}); a {g.resolution_m} m grid "
+                f"of them would have {g.width} x {g.height} = {g.size} cells, more than "
+                f"{MAX_SLICE_CELLS}. Models at the edges: {', '.join(edge_models)}. Remove "
+                f"far-off models or use a coarser resolution.")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -244,6 +273,8 @@ def _parse_xml(path: Path, report: ImportReport) -> ET.Element:
         raise WorldError(f"cannot read world file {path}: {exc}") from exc
     text = raw.decode("utf-8", errors="replace")
     stripped = text.lstrip("\ufeff \t\r\n")
+    if not stripped.strip():
+        raise WorldError(f"{path}: the file is empty ({len(raw)} bytes, no XML)")
     if stripped != text:
         report.warn("xml_leading_whitespace", f"{path.name}: blank lines/BOM before the XML")
     try:
@@ -254,7 +285,10 @@ def _parse_xml(path: Path, report: ImportReport) -> ET.Element:
         from lxml import etree
 
         parser = etree.XMLParser(recover=True, remove_comments=True)
-        root = etree.fromstring(stripped.encode("utf-8"), parser)
+        try:
+            root = etree.fromstring(stripped.encode("utf-8"), parser)
+        except etree.XMLSyntaxError as exc:
+            raise WorldError(f"{path}: not XML ({first_error}; {exc})") from exc
         if root is None:
             raise WorldError(f"{path}: not XML ({first_error})")
         report.warn("xml_recovered", f"{path.name}: broken XML read in recovery mode "
@@ -506,6 +540,27 @@ class _Importer:
             world_mesh, stats = meshes.clean(mesh.transformed(T_col))
             if stats.total:
                 self.report.note("dropped_triangles", stats.total)
+            if not match.obstacle:
+                # floor, ceiling or rug by name: the geometry decides whether it stands up
+                standing = standing_triangles(world_mesh.triangle_vertices())
+                if standing.any():
+                    wall = self.table.lookup([cname, lname] + model_names, obstacles_only=True)
+                    if wall.is_default:
+                        wall = self.table.lookup(["wall"], obstacles_only=True)
+                    z = world_mesh.triangle_vertices()[standing][:, :, 2]
+                    self.report.warn(
+                        "class_geometry_conflict",
+                        f"{where}: named like {match.class_name!r} ({match.matched_name!r}), but "
+                        f"{int(standing.sum())} of its {world_mesh.num_triangles} triangles "
+                        f"stand up {z.max() - z.min():.2f} m high: those are {wall.class_name!r} "
+                        f"obstacles")
+                    if wall.class_name not in info.class_names:
+                        info.class_names = info.class_names + (wall.class_name,)
+                    self.pieces.append((_sub_mesh(world_mesh, standing), wall.class_index,
+                                        True, index))
+                    if standing.all():
+                        continue
+                    world_mesh = _sub_mesh(world_mesh, ~standing)
             self.pieces.append((world_mesh, match.class_index, match.obstacle, index))
 
     def geometry(self, geom: ET.Element, context_dir: Path, where: str) -> meshes.Mesh | None:
@@ -561,6 +616,11 @@ class _Importer:
         if scale != [1.0, 1.0, 1.0]:
             return mesh.transformed(np.eye(4), scale)
         return mesh
+
+
+def _sub_mesh(mesh: meshes.Mesh, keep: np.ndarray) -> meshes.Mesh:
+    """The triangles ``keep`` of ``mesh`` (vertices shared, unused ones harmless)."""
+    return meshes.Mesh(mesh.vertices, mesh.triangles[keep])
 
 
 def default_model_paths(world_path: Path) -> list[Path]:

@@ -266,3 +266,73 @@ def test_broken_mesh_files_and_self_including_models_are_warnings(tmp_path):
     assert w.report.counts["bad_mesh"] == 3
     assert w.report.counts["nesting_too_deep"] >= 1
     assert w.num_triangles == 12 * (16 + 1)  # one box per nesting level that was read
+
+
+# -- issue 13: bad worlds raise WorldError; geometry, not the name, decides floor vs wall --------
+
+def test_an_empty_world_file_is_a_world_error(tmp_path):
+    for text in ("", "\n\n  \t\n", "\ufeff"):
+        p = tmp_path / "empty.world"
+        p.write_text(text)
+        with pytest.raises(WorldError, match="empty"):
+            load_world(p, model_paths=[])
+    p.write_bytes(b"\x00\x01\x02 not xml at all <<<")
+    with pytest.raises(WorldError):
+        load_world(p, model_paths=[])
+
+
+def test_obstacles_far_apart_raise_world_error_with_the_extent(tmp_path):
+    import time
+
+    from segue.sim.robot import CollisionModel, RobotConfig
+
+    box = "<box><size>1 1 1</size></box>"
+    body = model("near_box", box, pose="0 0 0.5 0 0 0") + model("far_box", box,
+                                                                 pose="850 850 0.5 0 0 0")
+    w = load_world(write_world(tmp_path, body), model_paths=[])
+    t0 = time.perf_counter()
+    with pytest.raises(WorldError, match=r"span 8\d\d\.\d m x 8\d\d\.\d m") as err:
+        CollisionModel(w, RobotConfig())
+    assert time.perf_counter() - t0 < 5.0  # refused before anything is allocated
+    assert "near_box" in str(err.value) and "far_box" in str(err.value)
+    # near each other, the same models make a small collision grid
+    body = model("near_box", box, pose="0 0 0.5 0 0 0") + model("far_box", box,
+                                                                 pose="8 8 0.5 0 0 0")
+    cm = CollisionModel(load_world(write_world(tmp_path, body), model_paths=[]), RobotConfig())
+    assert cm.collides(8.0, 8.0, 0.0) and not cm.collides(4.0, 4.0, 0.0)
+
+
+def test_a_storey_named_floor_whose_geometry_stands_up_is_a_wall(tmp_path):
+    """AWS names a storey's walls ``..._floor_01_walls``: the `floor` rule matches first, but
+    3 m high vertical faces are walls, obstacles to the robot and labelled wall."""
+    from segue.sim.robot import CollisionModel, RobotConfig
+
+    wall_idx, floor_idx = class_index("wall"), class_index("floor")
+    walls = model("aws_robomaker_residential_House_floor_01_walls",
+                  "<box><size>0.2 6 3</size></box>", pose="2 0 1.5 0 0 0")
+    floor = model("aws_robomaker_residential_FloorB_01", "<box><size>8 8 0.1</size></box>",
+                  pose="0 0 -0.05 0 0 0")
+    plane = model("ground_plane", "<plane><normal>0 0 1</normal><size>20 20</size></plane>")
+    w = load_world(write_world(tmp_path, walls + floor + plane), model_paths=[])
+    assert w.report.counts["class_geometry_conflict"] == 1
+    assert any("House_floor_01_walls" in m and "'wall' obstacles" in m
+               for m in w.report.messages)
+    tris = w.triangle_vertices()
+    n = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
+    steep = np.abs(n[:, 2]) < 0.5 * np.linalg.norm(n, axis=1)
+    walls_model = [i for i, m in enumerate(w.models) if "walls" in m.name][0]
+    of_walls = w.tri_model == walls_model
+    assert (w.tri_class[of_walls & steep] == wall_idx).all()
+    assert w.tri_obstacle[of_walls & steep].all()
+    assert (w.tri_class[of_walls & ~steep] == floor_idx).all()  # its flat top and bottom
+    assert "wall" in w.models[walls_model].class_names
+    # the floor slab and the ground plane stay non-obstacle floor: their edges are 0.1 m high
+    flat = ~of_walls
+    assert (w.tri_class[flat] == floor_idx).all() and not w.tri_obstacle[flat].any()
+    # the robot cannot drive through the walls, but drives on the floor
+    cm = CollisionModel(w, RobotConfig())
+    assert cm.collides(2.0, 0.0, 0.0) and not cm.collides(0.0, 0.0, 0.0)
+    # a lookup restricted to obstacle rules skips floor/ceiling/rug
+    assert default_table().lookup(["house_floor_01_walls"]).class_name == "floor"
+    assert default_table().lookup(["house_floor_01_walls"],
+                                  obstacles_only=True).class_name == "wall"
