@@ -294,7 +294,7 @@ class SemanticMapperNode:
         c = self.config
         t0 = time.perf_counter()
         named = dict(zip(self._input_keys, msgs))
-        image, info = named["image"], named["info"]
+        image = named["image"]
         with self._map_lock:
             occupancy = self._latest_occupancy()
         if occupancy is None or occupancy.geometry.size == 0:

@@ -299,7 +299,7 @@ def test_obstacles_far_apart_raise_world_error_with_the_extent(tmp_path):
     body = model("near_box", box, pose="0 0 0.5 0 0 0") + model("far_box", box,
                                                                  pose="8 8 0.5 0 0 0")
     cm = CollisionModel(load_world(write_world(tmp_path, body), model_paths=[]), RobotConfig())
-    assert cm.collides(8.0, 8.0, 0.0) and not cm.collides(4.0, 4.0, 0.0)
+    assert cm.collides(8.7, 8.0, 0.0) and not cm.collides(4.0, 4.0, 0.0)
 
 
 def test_a_storey_named_floor_whose_geometry_stands_up_is_a_wall(tmp_path):
