@@ -178,3 +178,53 @@ def test_map_paths_may_not_leave_ros_home(node_factory, tmp_path, monkeypatch):
     assert free.process(good_set())
     assert free._on_save(mock.Mock(directory="../outside")).success
     assert (tmp_path / "outside" / "semantic_map.npz").is_file()
+
+
+@st.composite
+def occupancy_msgs(draw):
+    from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg
+
+    msg = OccupancyGridMsg()
+    msg.info.width = draw(st.sampled_from([0, 1, 7, 60, 2 ** 32 - 1]))
+    msg.info.height = draw(st.sampled_from([0, 1, 5, 60, 2 ** 32 - 1]))
+    # valid grids stay on the first grid's lattice (0.1 m, whole cells apart): a grid that
+    # leaves it is issue 13's defect 2 (test_a_map_off_the_lattice_is_followed below)
+    msg.info.resolution = draw(st.sampled_from([0.1, 0.0, -0.1, math.nan, math.inf]))
+    msg.info.origin.position.x = draw(st.sampled_from([-1.0, -2.0, math.nan, 1e300]))
+    msg.info.origin.position.y = draw(st.sampled_from([-3.0, math.inf]))
+    msg.info.origin.orientation.w = draw(st.sampled_from([1.0, 0.0, 0.7]))
+    n = min(msg.info.width * msg.info.height, 4000)
+    msg.data = draw(st.binary(min_size=n, max_size=n)) if draw(st.booleans()) else b"\x00" * 3
+    return msg
+
+
+@settings(max_examples=40, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(occupancy_msgs())
+def test_fuzz_map_callback_never_breaks_the_mapper(node_factory, msg):
+    """A bad ``map`` is dropped with a log line; the last good grid stays in use."""
+    node = getattr(node_factory, "map_node", None) or node_factory()
+    node_factory.map_node = node
+    good = node.occupancy
+    node._on_map(msg)
+    before = node.counters.fused + node.counters.failed
+    ok = node.process(good_set())
+    assert isinstance(ok, bool)
+    assert node.counters.fused + node.counters.failed == before + 1
+    assert node.occupancy is not None and node.occupancy.geometry.size > 0 or not ok
+    if good is not None and not ok:
+        assert node.counters.failed_by  # counted with a reason
+
+
+@pytest.mark.xfail(raises=ValueError, strict=False,
+                   reason="issue 13 defect 2 (another branch): a map off the semantic map's "
+                          "lattice or with another resolution makes process() raise")
+@pytest.mark.parametrize("resolution, origin_x", [(0.05, -1.0), (0.1, -1.013)])
+def test_a_map_off_the_lattice_is_followed(node_factory, resolution, origin_x):
+    node = node_factory()
+    assert node.process(good_set())
+    grid = OccupancyGrid(np.zeros((60, 60), np.int8),
+                         GridGeometry(60, 60, resolution, origin_x, -3.0))
+    node._on_map(cv.occupancy_to_msg(grid, "map", STAMP))
+    assert node.process(good_set()) is True
+    assert node.smap.geometry == grid.geometry
