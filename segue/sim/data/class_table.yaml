@@ -10,6 +10,10 @@
 # `class` is an ADE20K (150-class, mmseg order) name from ade20k_classes.txt beside this file.
 # `obstacle: false` marks floor-like and ceiling-like surfaces: they are seen by the sensors but
 # never block the robot and never appear in 2D slices (collision model, SLAM-map checks).
+# The geometry has the last word on that: where a surface named like a floor, ceiling or rug has
+# steep faces (|n_z| < 0.5) spanning 0.5 m or more in height (AWS names a storey's walls
+# `..._floor_01_walls`), those faces are obstacles with the class of the first obstacle rule its
+# names match (else wall), and the import warns (`class_geometry_conflict`).
 #
 # Coverage: every model of the AWS RoboMaker residential (Small House) and retail (Bookstore)
 # sets matches a rule below (test_sim_classes.py checks the shared worlds), plus common names
