@@ -437,6 +437,10 @@ def cloud_from_msg(msg: PointCloud2, finite_only: bool = True
         f = fields[name]
         if f.datatype not in _FIELD_DTYPES:
             raise ValueError(f"PointCloud2 field '{name}' has unknown datatype {f.datatype}")
+        size = np.dtype(_FIELD_DTYPES[f.datatype]).itemsize
+        if int(f.count) < 1 or int(f.offset) + size > step:
+            raise ValueError(f"PointCloud2 field '{name}' (offset {f.offset}, {size} bytes, "
+                             f"count {f.count}) does not fit a point of {step} bytes")
         spec["names"].append(name)
         spec["formats"].append(np.dtype(_FIELD_DTYPES[f.datatype]).newbyteorder(order))
         spec["offsets"].append(int(f.offset))

@@ -260,3 +260,13 @@ def test_fuzz_score_poses_requests(poses):
     assert (r.count <= g.size).all()
     bad = ~np.isfinite(p).all(axis=1)
     assert (r.count[bad] == 0).all(), "a pose with a NaN/Inf coordinate sees nothing"
+
+
+def test_a_field_past_the_point_step_is_refused():
+    msg = cv.cloud_to_msg(np.ones((4, 3)), "velodyne", cv.to_time(1.0))
+    msg.fields[2].offset = 20  # z would read 2 bytes of the next point
+    with pytest.raises(ValueError, match="field 'z' .*does not fit a point of 22 bytes"):
+        cv.cloud_from_msg(msg)
+    msg.fields[2].offset, msg.fields[0].count = 8, 0
+    with pytest.raises(ValueError, match="field 'x' .*count 0"):
+        cv.cloud_from_msg(msg)
