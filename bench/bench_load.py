@@ -7,7 +7,8 @@ default) on their own ROS master, bound to loopback. A monitor node beside them 
 
 * memory per node process: resident set (VmRSS) sampled over the run, its peak (VmHWM), and its
   growth over the second half of the run (after the exploration has built most of the map, a
-  bounded node levels off);
+  bounded node levels off). The nodelets run inside ``/segue_manager``: the rows named
+  ``/occupancy_mapper`` and ``/pose_scorer`` are their ``nodelet load`` client processes;
 * queues: no ROS API exposes a subscriber's queue depth, so the bench watches what a growing
   queue causes, the age of what comes out: the semantic mapper's lag (simulated time now minus
   the stamp of the frame its latest metrics describe) and the occupancy grid's lag (now minus
