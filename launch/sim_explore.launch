@@ -36,6 +36,11 @@
   <arg name="dinov2_weights_sha256" default=""/>
   <arg name="dinov2_head_sha256" default=""/>
 
+  <!-- the address every node of this launch binds and advertises: loopback unless ROS_IP is set
+       (a ROS 1 master and its nodes take commands from anyone who can reach them) -->
+  <arg name="ros_ip" default="$(optenv ROS_IP 127.0.0.1)"/>
+  <env name="ROS_IP" value="$(arg ros_ip)"/>
+
   <param name="use_sim_time" value="true"/>
 
   <node pkg="segue" type="sim" name="sim" output="screen" required="true">
