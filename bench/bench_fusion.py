@@ -8,7 +8,7 @@ and the head has 150 classes. Timed, side by side in one run:
 * ``SemanticMap.integrate`` (C++ store) with per-point logits (the mapper's path), on a map that
   has already seen the previous frames (steady state), and on a fresh map (all cells new);
 * the same call without logits (the store applies g to every touched cell);
-* ``ReferenceFusion.integrate`` (straightforward numpy, segue/mapping/reference.py) with logits.
+* ``ReferenceFusion.integrate`` (straightforward numpy, segue/testing/fusion.py) with logits.
 
 Then memory: bytes per observed cell of the store, and a whole 50 m x 50 m floor at 0.05 m
 (1,000,000 cells, N = 384) allocated and measured (RSS).
@@ -27,8 +27,8 @@ import numpy as np
 
 from segue.grid import GridGeometry
 from segue.mapping import SemanticMap, SemanticMapConfig
-from segue.mapping.reference import ReferenceFusion
 from segue.perception.heads import LinearHead
+from segue.testing.fusion import ReferenceFusion
 
 N, M, K = 384, 150, 7500
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -152,6 +153,31 @@ class OccupancyGrid:
 
     def copy(self) -> OccupancyGrid:
         return OccupancyGrid(self.data.copy(), self.geometry, self.occupied_threshold)
+
+
+def resample_aligned(values: np.ndarray, src: GridGeometry, dst: GridGeometry,
+                     fill: Any) -> np.ndarray:
+    """``values`` (an array on ``src``) copied onto the aligned grid ``dst``, ``fill`` elsewhere.
+
+    The one grid-window copy of the package: a grown, shrunk, shifted or disjoint ``dst`` gets
+    every cell it shares with ``src`` (same dtype as ``values``; trailing axes are kept, so
+    ``(H, W, N)`` arrays work too). ValueError if ``values`` is not ``src``-shaped, or if the
+    grids do not share a resolution or their origins are not a whole number of cells apart
+    (:meth:`GridGeometry.offset_of`).
+    """
+    values = np.asarray(values)
+    if values.shape[:2] != src.shape:
+        raise ValueError(f"resample_aligned: values of shape {values.shape} are not on the "
+                         f"source grid {src.shape} (height, width)")
+    out = np.full(dst.shape + values.shape[2:], fill, dtype=values.dtype)
+    if src.size == 0 or dst.size == 0:
+        return out
+    dx, dy = dst.offset_of(src)  # src cell (i, j) is dst cell (i + dx, j + dy)
+    x0, y0 = max(0, dx), max(0, dy)
+    x1, y1 = min(dst.width, dx + src.width), min(dst.height, dy + src.height)
+    if x1 > x0 and y1 > y0:
+        out[y0:y1, x0:x1] = values[y0 - dy:y1 - dy, x0 - dx:x1 - dx]
+    return out
 
 
 def load_map_server(yaml_path: str | Path) -> OccupancyGrid:

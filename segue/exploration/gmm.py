@@ -80,21 +80,6 @@ class PoseMixture:
         return out
 
 
-# Plain per-component densities: the reference the vectorised component_log_pdf is tested against.
-def _gauss_log_pdf(xy: np.ndarray, mean: np.ndarray, cov: np.ndarray) -> np.ndarray:
-    d = xy - mean
-    L = np.linalg.cholesky(cov)
-    z = np.linalg.solve(L, d.T)
-    maha = np.sum(z * z, axis=0)
-    log_det = 2.0 * np.sum(np.log(np.diag(L)))
-    return -0.5 * (maha + log_det) - _LOG_2PI
-
-
-def _vonmises_log_pdf(theta: np.ndarray, mu: float, kappa: float) -> np.ndarray:
-    # log(exp(k cos(t - mu)) / (2 pi I0(k))) with I0(k) = i0e(k) exp(k), stable for large k.
-    return kappa * (np.cos(theta - mu) - 1.0) - _LOG_2PI - np.log(i0e(kappa))
-
-
 def kappa_from_resultant(R: np.ndarray | float, max_kappa: float = 200.0) -> np.ndarray:
     """von Mises concentration with mean resultant length R (Fisher 1993, A1 inverse)."""
     R = np.clip(np.asarray(R, dtype=np.float64), 0.0, 1.0 - 1e-9)

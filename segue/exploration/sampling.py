@@ -20,18 +20,24 @@ component mean with the highest score. (If every component mean scores 0, for in
 each sees fewer than the minimum number of cells, while some sample scored higher, that sample
 is the answer.) ``iterations`` counts sampling rounds including the uniform one: the paper's
 "2 iterations of 50" scores 50 uniform poses, then 50 mixture poses, then the K means.
+
+Samplers are chosen by name from :data:`SAMPLERS` (``"uniform"``, ``"importance"``): the factory
+registered as ``name`` takes that sampler's Config (``SegueConfig.<name>``) and returns a
+:data:`PoseSampler`, ``(reachable set, score function, rng) -> SamplerResult``.
 """
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, Callable
 
 import numpy as np
 
 from segue.config import check
 from segue.exploration.gmm import PoseMixture, fit_pose_mixture
 from segue.exploration.reachability import ReachableSet
+from segue.registry import Registry
 
+#: ``score_fn(poses (K, 3)) -> scores (K,)``
 ScoreFn = Callable[[np.ndarray], np.ndarray]
 
 
@@ -233,3 +239,59 @@ def importance_sample(
         exhausted=exhausted,
         answer=answer,
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# the samplers by name
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class SamplerResult:
+    """What one sampler run answers to a planning step."""
+
+    best_pose: np.ndarray | None  #: (3,) the answer; None when no reachable pose was drawn
+    best_score: float  #: the answer's score
+    max_score: float  #: the highest score of any pose scored (the termination test reads it)
+    n_drawn: int  #: draws made (reachable or not)
+    #: the sampler's counters for the planning step's info (n_sampled, exhausted, ...)
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+#: ``sampler(reach, score_fn, rng) -> SamplerResult``
+PoseSampler = Callable[[ReachableSet, ScoreFn, np.random.Generator], SamplerResult]
+SAMPLERS: Registry[PoseSampler] = Registry("pose sampler")
+
+
+@SAMPLERS.register("uniform")
+def uniform_sampler(config: UniformSamplerConfig | None = None) -> PoseSampler:
+    """US: ``num_samples`` uniform reachable poses, the best one is the answer."""
+    cfg = config or UniformSamplerConfig()
+
+    def run(reach: ReachableSet, score_fn: ScoreFn, rng: np.random.Generator) -> SamplerResult:
+        s = sample_uniform(reach, cfg.num_samples, rng, cfg.max_draws_per_sample)
+        info: dict[str, Any] = {"n_requested": s.n_requested, "n_sampled": len(s.poses),
+                                "n_drawn": s.n_drawn, "exhausted": s.exhausted}
+        if len(s.poses) == 0:
+            return SamplerResult(None, 0.0, 0.0, s.n_drawn, info)
+        scores = np.asarray(score_fn(s.poses))
+        k = int(np.argmax(scores))
+        return SamplerResult(s.poses[k], float(scores[k]), float(scores[k]), s.n_drawn, info)
+
+    return run
+
+
+@SAMPLERS.register("importance")
+def importance_sampler(config: ImportanceSamplerConfig | None = None) -> PoseSampler:
+    """IS: :func:`importance_sample`."""
+    cfg = config or ImportanceSamplerConfig()
+
+    def run(reach: ReachableSet, score_fn: ScoreFn, rng: np.random.Generator) -> SamplerResult:
+        r = importance_sample(reach, score_fn, rng, cfg)
+        info: dict[str, Any] = {"n_sampled": len(r.poses), "n_drawn": r.n_drawn,
+                                "exhausted": r.exhausted,
+                                "n_uniform_fallback": r.n_uniform_fallback, "answer": r.answer,
+                                "component_scores": r.component_scores.tolist()}
+        return SamplerResult(r.best_pose, r.best_score, r.max_score, r.n_drawn, info)
+
+    return run

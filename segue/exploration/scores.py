@@ -16,9 +16,8 @@ a handful of cells neither attract the robot nor keep the exploration from termi
 """
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Callable, Protocol
 
 import numpy as np
 

@@ -32,10 +32,9 @@ import numpy as np
 from segue.config import check
 from segue.exploration.reachability import ReachabilityConfig, compute_reachable
 from segue.exploration.sampling import (
+    SAMPLERS,
     ImportanceSamplerConfig,
     UniformSamplerConfig,
-    importance_sample,
-    sample_uniform,
 )
 from segue.exploration.scores import (
     MAX_POSE_SCORE,
@@ -46,10 +45,8 @@ from segue.exploration.scores import (
     core_scorer_factory,
 )
 from segue.exploration.types import Done, ExplorationInput, Goal, StrategyBase
-from segue.grid import GridGeometry
+from segue.grid import GridGeometry, resample_aligned
 from segue.navigation import Pose2D
-
-SAMPLERS = ("uniform", "importance")
 
 
 class VisitCounts:
@@ -62,14 +59,10 @@ class VisitCounts:
     def _align(self, geometry: GridGeometry) -> None:
         if self.geometry == geometry:
             return
-        new = np.zeros(geometry.shape, dtype=np.int32)
         if self.geometry is not None and geometry.is_aligned_with(self.geometry):
-            dx, dy = geometry.offset_of(self.geometry)
-            h, w = self.counts.shape
-            x0, y0 = max(dx, 0), max(dy, 0)
-            x1, y1 = min(dx + w, geometry.width), min(dy + h, geometry.height)
-            if x0 < x1 and y0 < y1:
-                new[y0:y1, x0:x1] = self.counts[y0 - dy : y1 - dy, x0 - dx : x1 - dx]
+            new = resample_aligned(self.counts, self.geometry, geometry, 0)
+        else:
+            new = np.zeros(geometry.shape, dtype=np.int32)
         self.geometry, self.counts = geometry, new
 
     def add(self, geometry: GridGeometry, mask: np.ndarray) -> None:
@@ -87,7 +80,9 @@ class VisitCounts:
 class SegueConfig:
     """Parameters of SeGuE / No Score planning."""
 
-    sampler: str = "uniform"  #: "uniform" (US) or "importance" (IS)
+    #: "uniform" (US) or "importance" (IS): a name in ``sampling.SAMPLERS``, configured by the
+    #: field of the same name below
+    sampler: str = "uniform"
     score: str = "semantic"  #: score source: "semantic" (SeGuE) or "noscore" (No Score)
     tau: float = 0.05  #: stop when no pose reaches tau * max possible score
     min_visible_cells: int = 50  #: poses seeing fewer non-converged cells score 0
@@ -104,7 +99,8 @@ class SegueConfig:
     importance: ImportanceSamplerConfig = field(default_factory=ImportanceSamplerConfig)
 
     def __post_init__(self) -> None:
-        check(self.sampler in SAMPLERS, f"sampler must be one of {SAMPLERS}, not {self.sampler!r}")
+        check(self.sampler in SAMPLERS,
+              f"sampler must be one of {SAMPLERS.names()}, not {self.sampler!r}")
         check(
             self.score in SCORE_SOURCES,
             f"score must be one of {SCORE_SOURCES.names()}, not {self.score!r}",
@@ -132,6 +128,9 @@ class SegueStrategy(StrategyBase):
         self.scorer = factory(self.config.view, self.config.min_visible_cells,
                               self.config.scorer_threads)
         self.source = SCORE_SOURCES.create(self.config.score)
+        #: the sampler named ``config.sampler``, with the config field of that name (if any)
+        self.sampler = SAMPLERS.create(self.config.sampler,
+                                       getattr(self.config, self.config.sampler, None))
         self.visits = VisitCounts()
         #: (goal pose, geometry and score grid when the goal was chosen) of reached goals
         self._pending_visits: list[tuple[Pose2D, GridGeometry, np.ndarray]] = []
@@ -157,15 +156,12 @@ class SegueStrategy(StrategyBase):
         geo = obs.occupancy.geometry
         scored = (np.asarray(maps.converged) == 0) & (np.asarray(maps.score_grid) > 0)
         for pose, geo0, score0 in self._pending_visits:
-            unchanged = np.zeros(geo.shape, dtype=bool)
             if geo0.is_aligned_with(geo):
-                dx, dy = geo.offset_of(geo0)  # geo0's cell (0, 0) in geo's cells
-                h, w = score0.shape
-                x0, y0 = max(dx, 0), max(dy, 0)
-                x1, y1 = min(dx + w, geo.width), min(dy + h, geo.height)
-                if x0 < x1 and y0 < y1:
-                    old = score0[y0 - dy:y1 - dy, x0 - dx:x1 - dx]
-                    unchanged[y0:y1, x0:x1] = maps.score_grid[y0:y1, x0:x1] == old
+                # NaN where geo0 had no cell: compares unequal, so those cells count as changed
+                old = resample_aligned(score0.astype(np.float32, copy=False), geo0, geo, np.nan)
+                unchanged = np.asarray(maps.score_grid) == old
+            else:
+                unchanged = np.zeros(geo.shape, dtype=bool)
             seen = self.scorer.view_mask(obs.occupancy, (pose.x, pose.y, pose.yaw))
             self.visits.add(geo, seen & unchanged & scored)
         self._pending_visits.clear()
@@ -193,26 +189,12 @@ class SegueStrategy(StrategyBase):
             return Done("no reachable pose: no free cell with enough clearance is connected to "
                         "the robot", info)
         evaluate = self._evaluator(obs)
-        if cfg.sampler == "uniform":
-            s = sample_uniform(reach, cfg.uniform.num_samples, self.rng,
-                               cfg.uniform.max_draws_per_sample)
-            info.update(n_requested=s.n_requested, n_sampled=len(s.poses), n_drawn=s.n_drawn,
-                        exhausted=s.exhausted)
-            if len(s.poses) == 0:
-                info["t_total_s"] = time.perf_counter() - t0
-                return Done(f"no reachable pose found in {s.n_drawn} draws", info)
-            scores = evaluate(s.poses)
-            k = int(np.argmax(scores))
-            best_pose, best_score, max_score = s.poses[k], float(scores[k]), float(scores[k])
-        else:
-            r = importance_sample(reach, evaluate, self.rng, cfg.importance)
-            info.update(n_sampled=len(r.poses), n_drawn=r.n_drawn, exhausted=r.exhausted,
-                        n_uniform_fallback=r.n_uniform_fallback, answer=r.answer,
-                        component_scores=r.component_scores.tolist())
-            if r.best_pose is None:
-                info["t_total_s"] = time.perf_counter() - t0
-                return Done(f"no reachable pose found in {r.n_drawn} draws", info)
-            best_pose, best_score, max_score = r.best_pose, r.best_score, r.max_score
+        found = self.sampler(reach, evaluate, self.rng)
+        info.update(found.info)
+        if found.best_pose is None:
+            info["t_total_s"] = time.perf_counter() - t0
+            return Done(f"no reachable pose found in {found.n_drawn} draws", info)
+        best_pose, best_score, max_score = found.best_pose, found.best_score, found.max_score
         info["n_scored"] = evaluate.n_scored
         if cfg.unobservable_after_visits > 0 and self.visits.geometry is not None:
             info["n_unobservable"] = int(

@@ -8,7 +8,7 @@ mapping of its fields, or None for the defaults. torch is imported only by ``"di
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, TypeVar
 
 from segue.config import from_dict
 from segue.perception.base import Extractor, PatchFeatures
@@ -25,15 +25,18 @@ __all__ = [
 ]
 
 EXTRACTORS: Registry[Extractor] = Registry("extractor")
+C = TypeVar("C")
 
 
-def _config(cls: type, config: Any):
+def _config(cls: type[C], config: Any, where: str) -> C:
+    """``config`` as a ``cls``: None = the defaults, a mapping = its fields (errors name
+    ``where``, the extractor's name, which is also the semantic mapper's parameter namespace)."""
     if config is None:
         return cls()
     if isinstance(config, cls):
         return config
     if isinstance(config, Mapping):
-        return from_dict(cls, config, where=cls.__name__)
+        return from_dict(cls, config, where=where)
     raise TypeError(f"expected {cls.__name__}, a mapping or None, got {type(config).__name__}")
 
 
@@ -41,14 +44,14 @@ def _config(cls: type, config: Any):
 def _make_simulated(config: Any = None) -> Extractor:
     from segue.perception.simulated import SimulatedExtractor, SimulatedExtractorConfig
 
-    return SimulatedExtractor(_config(SimulatedExtractorConfig, config))
+    return SimulatedExtractor(_config(SimulatedExtractorConfig, config, "simulated"))
 
 
 @EXTRACTORS.register("dinov2")
 def _make_dinov2(config: Any = None) -> Extractor:
     from segue.perception.dinov2 import Dinov2Config, Dinov2Extractor
 
-    return Dinov2Extractor(_config(Dinov2Config, config))
+    return Dinov2Extractor(_config(Dinov2Config, config, "dinov2"))
 
 
 def create_extractor(name: str, config: Any = None) -> Extractor:

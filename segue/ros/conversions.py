@@ -3,7 +3,8 @@
 * ``nav_msgs/OccupancyGrid`` <-> :class:`segue.grid.OccupancyGrid` (same conventions: row-major
   from the lower-left cell, origin = lower-left corner, -1 unknown). Rotated origins are refused.
 * ``segue/ScoreGrid`` <-> :class:`SemanticGrids` (score, converged, has_feature on a geometry);
-  ``segue/ClassMap`` <-> int16 classes; :func:`resample_aligned` moves grids onto a grown one.
+  ``segue/ClassMap`` <-> int16 classes; :func:`segue.grid.resample_aligned` moves grids onto a
+  grown one.
 * ``sensor_msgs/PointCloud2`` <-> points (N, 3) float32 [+ ring (N,) uint16], written with the
   Velodyne driver's ``x y z intensity ring time`` layout and read from any layout that has
   ``x``, ``y``, ``z`` (any numeric type, either endianness, padded rows).
@@ -27,7 +28,7 @@ from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 
 from segue.camera import PinholeCamera
-from segue.grid import GridGeometry, OccupancyGrid
+from segue.grid import GridGeometry, OccupancyGrid, resample_aligned
 from segue.msg import ClassMap, ScoreGrid
 from segue.transforms import make_T, rot_z
 
@@ -272,25 +273,6 @@ class SemanticGrids:
                              resample_aligned(self.score, self.geometry, geometry, 1.0),
                              resample_aligned(self.converged, self.geometry, geometry, 0),
                              resample_aligned(self.has_feature, self.geometry, geometry, False))
-
-
-def resample_aligned(values: np.ndarray, src: GridGeometry, dst: GridGeometry,
-                     fill) -> np.ndarray:
-    """``values`` (on ``src``) copied onto the aligned grid ``dst``, ``fill`` elsewhere.
-
-    ValueError if the grids do not share a resolution or their origins are not a whole number of
-    cells apart (:meth:`GridGeometry.offset_of`).
-    """
-    values = np.asarray(values)
-    out = np.full(dst.shape, fill, dtype=values.dtype)
-    if src.size == 0 or dst.size == 0:
-        return out
-    dx, dy = dst.offset_of(src)  # src cell (i, j) is dst cell (i + dx, j + dy)
-    x0, y0 = max(0, dx), max(0, dy)
-    x1, y1 = min(dst.width, dx + src.width), min(dst.height, dy + src.height)
-    if x1 > x0 and y1 > y0:
-        out[y0:y1, x0:x1] = values[y0 - dy:y1 - dy, x0 - dx:x1 - dx]
-    return out
 
 
 def score_grid_to_msg(grids: SemanticGrids, frame_id: str, stamp: rospy.Time) -> ScoreGrid:

@@ -48,6 +48,7 @@ from segue.mapping import SemanticMap, SemanticMapConfig
 from segue.mapping import metrics as map_metrics
 from segue.mapping.projection import ProjectionConfig, project_depth, project_points
 from segue.msg import ClassMap, MapMetrics, ScoreGrid
+from segue.perception import EXTRACTORS
 from segue.ros.conversions import (
     SemanticGrids,
     camera_from_msg,
@@ -64,7 +65,6 @@ from segue.ros.conversions import (
 from segue.srv import LoadMap, LoadMapResponse, SaveMap, SaveMapResponse
 from segue.transforms import invert
 
-EXTRACTOR_NAMES = ("simulated", "dinov2")
 PROJECTION_SOURCES = ("lidar", "depth")
 #: file stem of a saved map inside its directory
 MAP_STEM = "semantic_map"
@@ -95,8 +95,8 @@ class SemanticMapperNodeConfig:
     stats_period_s: float = 30.0  #: wall time between progress lines in the log [s]
 
     def __post_init__(self) -> None:
-        check(self.extractor in EXTRACTOR_NAMES,
-              f"extractor must be one of {list(EXTRACTOR_NAMES)}, got {self.extractor!r}")
+        check(self.extractor in EXTRACTORS,
+              f"extractor must be one of {EXTRACTORS.names()}, got {self.extractor!r}")
         check(self.projection_source in PROJECTION_SOURCES,
               f"projection_source must be one of {list(PROJECTION_SOURCES)}")
         check(bool(self.map_frame), "map_frame must not be empty")
@@ -124,9 +124,8 @@ def build_extractor(config: SemanticMapperNodeConfig):
     simulated = from_dict(SimulatedExtractorConfig, config.simulated, where="simulated")
     if config.extractor == "simulated":
         return create_extractor("simulated", simulated)
-    from segue.perception.dinov2 import Dinov2Config  # imports torch
-
-    return create_extractor("dinov2", from_dict(Dinov2Config, config.dinov2, where="dinov2"))
+    # the parameters of extractor <name> are the node's field <name> (checked by the factory)
+    return create_extractor(config.extractor, getattr(config, config.extractor, None))
 
 
 def resolve_dir(path: str) -> Path:

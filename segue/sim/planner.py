@@ -5,12 +5,15 @@ cell are lethal; beyond it the cost decays as ``252 * exp(-cost_scaling_factor *
 ``inflation_radius_m``. navfn turns costmap values c into per-cell traversal costs
 ``neutral_cost + cost_factor * c``; unknown cells cost ``unknown_cost`` when ``allow_unknown``
 (navfn: just below lethal), else they are lethal. The planner finds the cheapest 8-connected path
-(A* in C++, checked against scipy's Dijkstra) from the start cell to the goal cell, or to the
-cheapest-to-reach passable cell within ``goal_tolerance_m`` of the goal.
+(A* in C++, checked against scipy's Dijkstra in ``segue.testing.dijkstra``) from the start cell
+to the goal cell, or to the cheapest-to-reach passable cell within ``goal_tolerance_m`` of the
+goal.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Callable, Tuple
 
 import numpy as np
 
@@ -94,22 +97,34 @@ class PlanResult:
     goal_xy: tuple[float, float] | None = None  #: the cell actually planned to
 
 
-_NEIGHBOURS = ((0, 1), (1, 0), (1, 1), (1, -1))  # (dy, dx); the other four are the reverses
-PLANNER_BACKENDS = ("astar", "dijkstra")
+#: A grid search: ``(cost (H, W) float64, start flat index, targets (H, W) uint8, neutral_cost)
+#: -> (ok, path cells (N,) flat indices from start to target, total cost)``, cheapest path to
+#: any target over the 8-connected grid, edge cost ``0.5 * (c_a + c_b) * step length``.
+GridSearch = Callable[[np.ndarray, int, np.ndarray, float], Tuple[bool, np.ndarray, float]]
 
 
-def plan(occupancy: OccupancyGrid, start_xy, goal_xy, config: PlannerConfig,
-         costmap: Costmap | None = None, backend: str = "astar") -> PlanResult:
+def astar_search(cost: np.ndarray, start: int, targets: np.ndarray,
+                 neutral_cost: float) -> tuple[bool, np.ndarray, float]:
+    """The C++ A* (``segue._core``; admissible heuristic: ``neutral_cost`` per cell step)."""
+    from segue.sim.native import grid_astar
+
+    ok, cells, total, _ = grid_astar(np.ascontiguousarray(cost), int(start), targets,
+                                     float(neutral_cost))
+    return bool(ok), cells, float(total)
+
+
+def plan(occupancy: OccupancyGrid, start_xy: Sequence[float], goal_xy: Sequence[float],
+         config: PlannerConfig, costmap: Costmap | None = None,
+         search: GridSearch | None = None) -> PlanResult:
     """Cheapest path from ``start_xy`` to ``goal_xy`` (map frame [m]) on the inflated grid.
 
     The start cell (and the robot's inscribed disc around it) is never lethal, as move_base
     clears the robot's footprint; a start outside the grid fails. When the goal cell is lethal,
     unknown-but-forbidden or outside the map, the cheapest-to-reach passable cell within
-    ``goal_tolerance_m`` of it is the target. ``backend``: ``"astar"`` (C++ A*, the default) or
-    ``"dijkstra"`` (scipy's Dijkstra over the grid graph: the slow reference, same costs).
+    ``goal_tolerance_m`` of it is the target. ``search`` finds the path (:data:`GridSearch`;
+    default :func:`astar_search`; the tests pass ``segue.testing.dijkstra.dijkstra_search``,
+    scipy's Dijkstra over the same graph).
     """
-    if backend not in PLANNER_BACKENDS:
-        raise ValueError(f"backend must be one of {PLANNER_BACKENDS}, got {backend!r}")
     cm = costmap if costmap is not None else build_costmap(occupancy, config)
     g = cm.geometry
     sx, sy = (int(v) for v in g.world_to_cell(start_xy[0], start_xy[1]))
@@ -143,53 +158,13 @@ def plan(occupancy: OccupancyGrid, start_xy, goal_xy, config: PlannerConfig,
             "goal is lethal or unknown (no passable cell within goal_tolerance_m)"
         return PlanResult(False, np.zeros((0, 2)), np.inf, why)
     start = sy * g.width + sx
-    if backend == "astar":
-        from segue.sim.native import grid_astar
-
-        ok, cells, total, _ = grid_astar(np.ascontiguousarray(cost), int(start), targets,
-                                         float(config.neutral_cost))
-    else:
-        ok, cells, total = _dijkstra_reference(cost, start, targets)
+    ok, cells, total = (search or astar_search)(cost, int(start), targets,
+                                                float(config.neutral_cost))
     if not ok:
         return PlanResult(False, np.zeros((0, 2)), np.inf, "goal is unreachable (enclosed)")
     px, py = g.cell_center(cells % g.width, cells // g.width)
     path = np.stack([px, py], axis=1)
     return PlanResult(True, path, float(total), "", (float(path[-1, 0]), float(path[-1, 1])))
-
-
-def _dijkstra_reference(cost: np.ndarray, start: int, targets: np.ndarray):
-    """scipy Dijkstra over the 8-connected grid graph: (ok, cells, cost) to the cheapest target."""
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import dijkstra
-
-    H, W = cost.shape
-    idx = np.arange(H * W).reshape(H, W)
-    finite = np.isfinite(cost)
-    rows, cols, weights = [], [], []
-    for dy, dx in _NEIGHBOURS:
-        ya, yb = max(0, -dy), H - max(0, dy)
-        xa, xb = max(0, -dx), W - max(0, dx)
-        a = idx[ya:yb, xa:xb]
-        b = idx[ya + dy:yb + dy, xa + dx:xb + dx]
-        ok = finite[ya:yb, xa:xb] & finite[ya + dy:yb + dy, xa + dx:xb + dx]
-        w = 0.5 * (cost[ya:yb, xa:xb] + cost[ya + dy:yb + dy, xa + dx:xb + dx]) * np.hypot(dx, dy)
-        rows += [a[ok], b[ok]]
-        cols += [b[ok], a[ok]]
-        weights += [w[ok], w[ok]]
-    graph = csr_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(H * W, H * W))
-    dist, pred = dijkstra(graph, directed=True, indices=int(start), return_predecessors=True)
-    tflat = np.flatnonzero(targets.ravel())
-    tflat = tflat[np.isfinite(dist[tflat])]
-    if len(tflat) == 0 or not np.isfinite(cost.ravel()[start]):
-        return False, np.zeros(0, np.int64), np.inf
-    node = int(tflat[np.argmin(dist[tflat])])
-    total = float(dist[node])
-    chain = [node]
-    while node != start:
-        node = int(pred[node])
-        chain.append(node)
-    return True, np.array(chain[::-1], np.int64), total
 
 
 def path_blocked(path_xy: np.ndarray, occupancy: OccupancyGrid, robot_radius_m: float,

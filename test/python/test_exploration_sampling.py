@@ -2,10 +2,13 @@ import numpy as np
 import pytest
 from explore_doubles import RefPoseScorer, room_grid
 
+from segue.config import ConfigError
 from segue.exploration.gmm import fit_pose_mixture, kappa_from_resultant
 from segue.exploration.reachability import ReachabilityConfig, compute_reachable
 from segue.exploration.sampling import (
+    SAMPLERS,
     ImportanceSamplerConfig,
+    UniformSamplerConfig,
     importance_sample,
     sample_uniform,
 )
@@ -101,8 +104,8 @@ def test_yaw_is_handled_as_an_angle():
     assert kappa_from_resultant(0.0) == 0.0 and kappa_from_resultant(0.99) > 40.0
     t = np.linspace(-np.pi, np.pi, 721)[:-1]
     pdf = np.exp(mix.log_pdf(np.column_stack([np.zeros_like(t), np.zeros_like(t), t])))
-    from segue.exploration.gmm import _gauss_log_pdf  # position density at the mean
-    g0 = np.exp(_gauss_log_pdf(np.zeros((1, 2)), mix.means_xy[0], mix.covs_xy[0]))[0]
+    from segue.testing.gmm import gauss_log_pdf  # position density at the mean
+    g0 = np.exp(gauss_log_pdf(np.zeros((1, 2)), mix.means_xy[0], mix.covs_xy[0]))[0]
     assert np.sum(pdf) * (2 * np.pi / 720) / g0 == pytest.approx(1.0, rel=1e-3)
 
 
@@ -163,14 +166,52 @@ def test_importance_sampling_is_deterministic_for_a_seed():
 
 
 def test_vectorised_mixture_density_matches_the_per_component_reference():
-    from segue.exploration.gmm import _gauss_log_pdf, _vonmises_log_pdf
+    from segue.testing.gmm import component_log_pdf
     rng = np.random.default_rng(5)
     poses = np.column_stack([rng.normal(0, 1, 300), rng.normal(0, 1, 300),
                              rng.uniform(-np.pi, np.pi, 300)])
     mix = fit_pose_mixture(poses, rng.random(300), 3, rng)
-    got = mix.component_log_pdf(poses)
-    for k in range(mix.n_components):
-        ref = (np.log(mix.weights[k])
-               + _gauss_log_pdf(poses[:, :2], mix.means_xy[k], mix.covs_xy[k])
-               + _vonmises_log_pdf(poses[:, 2], mix.mean_yaw[k], mix.kappa[k]))
-        assert np.allclose(got[:, k], ref, rtol=1e-10, atol=1e-10)
+    assert mix.n_components == 3
+    np.testing.assert_allclose(mix.component_log_pdf(poses), component_log_pdf(mix, poses),
+                               rtol=1e-10, atol=1e-10)
+
+
+def test_samplers_are_chosen_by_name_and_answer_as_their_functions_do():
+    assert SAMPLERS.names() == ["importance", "uniform"]
+    with pytest.raises(KeyError, match="importance, uniform"):
+        SAMPLERS.get("gibbs")
+    from segue.exploration.segue_strategy import SegueConfig
+    with pytest.raises(ConfigError, match="importance"):
+        SegueConfig(sampler="gibbs")
+    occ = room_grid(6.0, 4.0, 0.1)
+    reach = compute_reachable(occ, (1.0, 1.0), CFG)
+    score = bump_score((4, 3))
+    # uniform: the best of sample_uniform's poses, drawn from the same random stream
+    u = SAMPLERS.create("uniform", UniformSamplerConfig(num_samples=200))(
+        reach, score, np.random.default_rng(7))
+    s = sample_uniform(reach, 200, np.random.default_rng(7))
+    k = int(np.argmax(score(s.poses)))
+    assert np.array_equal(u.best_pose, s.poses[k])
+    assert u.best_score == u.max_score == pytest.approx(float(score(s.poses).max()))
+    assert u.n_drawn == s.n_drawn and u.info["n_sampled"] == 200 and not u.info["exhausted"]
+    # importance: importance_sample's answer and counters
+    cfg = ImportanceSamplerConfig(samples_per_iteration=40, iterations=2)
+    i = SAMPLERS.create("importance", cfg)(reach, score, np.random.default_rng(8))
+    r = importance_sample(reach, score, np.random.default_rng(8), cfg)
+    assert np.array_equal(i.best_pose, r.best_pose) and i.best_score == r.best_score
+    assert i.max_score == r.max_score >= i.best_score > 0.5
+    assert i.info["answer"] == r.answer and i.info["n_sampled"] == len(r.poses) == 80
+    # None: the sampler's defaults
+    assert SAMPLERS.create("uniform")(reach, score, np.random.default_rng(7)).info[
+        "n_requested"] == UniformSamplerConfig().num_samples
+
+
+@pytest.mark.parametrize("name", ["uniform", "importance"])
+def test_a_sampler_without_reachable_poses_answers_none(name):
+    occ = room_grid(4.0, 4.0, 0.1)
+    occ.data[:, :] = 100  # nothing free: the reachable set is empty
+    reach = compute_reachable(occ, (1.95, 1.95), CFG)
+    assert reach.empty
+    found = SAMPLERS.create(name)(reach, bump_score((2, 2)), np.random.default_rng(0))
+    assert found.best_pose is None and found.best_score == found.max_score == 0.0
+    assert found.info["n_sampled"] == 0 and found.info["exhausted"]

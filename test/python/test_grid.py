@@ -6,6 +6,7 @@ from segue.grid import (
     GridGeometry,
     OccupancyGrid,
     load_map_server,
+    resample_aligned,
     save_map_server,
 )
 
@@ -28,6 +29,53 @@ def test_offsets_between_aligned_grids():
     assert a.offset_of(b) == (5, -2)
     with pytest.raises(ValueError):
         a.offset_of(GridGeometry(4, 4, 0.05, 0.26, 0.0))
+
+
+def _cellwise_resample(values, src, dst, fill):
+    """resample_aligned's definition, cell by cell: each dst cell takes the src cell under its
+    centre, ``fill`` where there is none."""
+    want = np.full(dst.shape + values.shape[2:], fill, dtype=values.dtype)
+    for cy in range(dst.height):
+        for cx in range(dst.width):
+            x, y = dst.cell_center(cx, cy)
+            sx, sy = src.world_to_cell(x, y)
+            if src.contains(sx, sy):
+                want[cy, cx] = values[sy, sx]
+    return want
+
+
+@pytest.mark.parametrize("dst", [
+    GridGeometry(20, 15, 0.05, -0.20, -0.40),  # grown on every side
+    GridGeometry(5, 4, 0.05, 0.25, -0.10),  # a window inside
+    GridGeometry(6, 6, 0.05, 0.40, 0.0),  # partly overlapping (right, top)
+    GridGeometry(6, 6, 0.05, -0.15, -0.35),  # partly overlapping (left, bottom)
+    GridGeometry(3, 3, 0.05, 5.0, 5.0),  # disjoint
+    GridGeometry(9, 6, 0.05, 0.10, -0.20),  # the same grid
+    GridGeometry(0, 4, 0.05, 0.10, -0.20),  # empty
+])
+def test_resample_aligned_matches_a_cellwise_copy(rng, dst):
+    src = GridGeometry(9, 6, 0.05, 0.10, -0.20)
+    for values, fill in ((rng.uniform(size=src.shape).astype(np.float32), np.nan),
+                         (rng.integers(0, 9, src.shape).astype(np.int32), -1),
+                         (rng.uniform(size=src.shape) < 0.5, False),
+                         (rng.normal(size=src.shape + (3,)), 0.0)):  # trailing axes are kept
+        got = resample_aligned(values, src, dst, fill)
+        assert got.dtype == values.dtype
+        np.testing.assert_array_equal(got, _cellwise_resample(values, src, dst, fill))
+
+
+def test_resample_aligned_round_trips_and_rejects_bad_input(rng):
+    src = GridGeometry(9, 6, 0.05, 0.10, -0.20)
+    values = rng.integers(1, 100, src.shape).astype(np.int16)
+    big = GridGeometry(30, 20, 0.05, -0.50, -0.60)
+    np.testing.assert_array_equal(resample_aligned(resample_aligned(values, src, big, 0), big,
+                                                   src, 0), values)  # growth loses nothing
+    with pytest.raises(ValueError, match="not aligned"):
+        resample_aligned(values, src, GridGeometry(5, 5, 0.05, 0.12, 0.0), 0)
+    with pytest.raises(ValueError, match="not aligned"):
+        resample_aligned(values, src, GridGeometry(5, 5, 0.1, 0.1, -0.2), 0)
+    with pytest.raises(ValueError, match="source grid"):
+        resample_aligned(values[:, :-1], src, big, 0)
 
 
 def test_bad_geometry_is_a_clear_error():

@@ -7,8 +7,8 @@ import pytest
 from segue.config import ConfigError
 from segue.grid import GridGeometry
 from segue.mapping import SemanticMap, SemanticMapConfig
-from segue.mapping.reference import ReferenceFusion, normalized_entropy
 from segue.perception.heads import LinearHead
+from segue.testing.fusion import ReferenceFusion, normalized_entropy
 
 
 def make_head(rng, n=16, m=150, scale=0.3):

@@ -13,6 +13,7 @@ from segue.sim.navigation_server import (
 from segue.sim.planner import PlannerConfig, build_costmap, path_blocked, plan
 from segue.sim.robot import DiffDriveRobot, RobotConfig
 from segue.sim.simulator import SimConfig, Simulator
+from segue.testing.dijkstra import dijkstra_search
 
 RES = 0.05
 
@@ -200,7 +201,7 @@ def test_astar_matches_the_dijkstra_reference_on_random_maps(rng):
         start = rng.uniform((0.2, 0.2), (3.3, 2.3))
         goal = rng.uniform((0.2, 0.2), (3.3, 2.3))
         fast = plan(g, start, goal, cfg)
-        slow = plan(g, start, goal, cfg, backend="dijkstra")
+        slow = plan(g, start, goal, cfg, search=dijkstra_search)
         assert fast.ok == slow.ok, k
         if fast.ok:
             assert fast.cost == pytest.approx(slow.cost, rel=1e-9)
