@@ -16,7 +16,7 @@ JOBS  ?= $(shell nproc)
 CMAKE_ARGS := -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCMAKE_BUILD_TYPE=Release -DCATKIN_ENABLE_TESTING=ON
 ENV := source $(WS)/devel/setup.bash && export ROS_HOME=$(BUILD)/ros_home &&
 
-.PHONY: all setup build test demo bench eval lint clean
+.PHONY: all setup build test demo bench eval lint typecheck clean
 
 all: build
 
@@ -35,6 +35,10 @@ build: setup $(WS)/src/segue
 
 lint: setup
 	@$(BUILD)/tools/bin/ruff check segue scripts test bench
+
+# mypy on segue/ (tiers and known errors: [tool.mypy] in pyproject.toml); no build needed
+typecheck: setup
+	@bash scripts/typecheck.sh
 
 test: build
 	@$(ENV) bash scripts/run_tests.sh $(WS)

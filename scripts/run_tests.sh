@@ -18,6 +18,11 @@ if ! "$repo/.build/tools/bin/ruff" check "$repo/segue" "$repo/scripts" "$repo/te
   failures+=("ruff")
 fi
 
+section "typecheck: mypy"
+if ! bash "$repo/scripts/typecheck.sh"; then
+  failures+=("mypy")
+fi
+
 section "gtest + rostest + launch checks (catkin run_tests)"
 if ! (cd "$ws" && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 run_tests -j2 > "$ws/../run_tests.log" 2>&1); then
   tail -n 80 "$ws/../run_tests.log"

@@ -26,6 +26,8 @@ packages=(
   python3-open3d python3-collada python3-matplotlib python3-tqdm python3-psutil
   python3-threadpoolctl
   python3-pytest python3-hypothesis
+  # the type checker (make typecheck, a step of make test)
+  mypy
   # an optimised BLAS behind Debian's numpy and torch (without it they use the reference BLAS,
   # and a DINOv2 ViT-S/14 forward on CPU takes seconds instead of ~0.1 s)
   libopenblas0-pthread

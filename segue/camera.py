@@ -5,6 +5,7 @@ the image columns and v along the rows; pixel centres are at integer coordinates
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,9 +44,10 @@ class PinholeCamera:
         return cls(width, height, f, f, (width - 1) / 2.0, (height - 1) / 2.0)
 
     @classmethod
-    def from_camera_info(cls, width, height, K, D, distortion_model="plumb_bob") -> PinholeCamera:
-        K = np.asarray(K, dtype=np.float64).reshape(3, 3)
-        return cls(int(width), int(height), K[0, 0], K[1, 1], K[0, 2], K[1, 2], tuple(D),
+    def from_camera_info(cls, width: int, height: int, K: Sequence[float], D: Sequence[float],
+                         distortion_model: str = "plumb_bob") -> PinholeCamera:
+        k = np.asarray(K, dtype=np.float64).reshape(3, 3)
+        return cls(int(width), int(height), k[0, 0], k[1, 1], k[0, 2], k[1, 2], tuple(D),
                    distortion_model or "plumb_bob")
 
     @property
@@ -105,7 +107,8 @@ class PinholeCamera:
             return np.stack([xd, yd], axis=1)
         d = list(self.distortion) + [0.0] * (8 - len(self.distortion))
         k1, k2, p1, p2, k3, k4, k5, k6 = d
-        x, y = xd.copy(), yd.copy()
+        x: np.ndarray = xd.copy()
+        y: np.ndarray = yd.copy()
         for _ in range(iterations):
             r2 = x * x + y * y
             icdist = (1 + r2 * (k4 + r2 * (k5 + r2 * k6))) / (1 + r2 * (k1 + r2 * (k2 + r2 * k3)))

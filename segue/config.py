@@ -48,7 +48,7 @@ def from_dict(cls: type[T], values: Mapping[str, Any] | None, where: str = "") -
     kwargs: dict[str, Any] = {}
     for name, value in values.items():
         hint = hints.get(name)
-        if dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint) and isinstance(value, Mapping):
             kwargs[name] = from_dict(hint, value, f"{where}/{name}" if where else name)
         elif isinstance(value, list) and (hint is tuple or typing.get_origin(hint) is tuple):
             kwargs[name] = tuple(value)

@@ -35,7 +35,7 @@ from segue.config import ConfigError, check
 from segue.grid import DEFAULT_OCCUPIED_THRESHOLD, GridGeometry, OccupancyGrid
 
 try:
-    from segue import _core
+    import segue._core as _core  # compiled (pybind11), no stubs: Any to mypy
 except ImportError as exc:  # pragma: no cover - only without a build
     raise ImportError(
         "segue._core (the compiled C++ core) is not importable. Build the package with "

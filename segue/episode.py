@@ -145,7 +145,7 @@ class EpisodeResult:
 
 
 def _load_world(world):
-    if isinstance(world, str | Path):
+    if isinstance(world, (str, Path)):
         if str(world) == "embedded":
             from segue.sim.embedded import embedded_world
 

@@ -14,9 +14,12 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # numpy.typing needs numpy >= 1.20 at runtime; annotations only
+    import numpy.typing as npt
 
 from segue.config import check
 
@@ -69,20 +72,22 @@ class GridGeometry:
             self.origin_y_m + self.height * r,
         )
 
-    def world_to_cell(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
+    def world_to_cell(self, x_m: npt.ArrayLike, y_m: npt.ArrayLike
+                      ) -> tuple[np.ndarray, np.ndarray]:
         """Integer cell indices (cx, cy) of map-frame points (not clipped to the grid)."""
         cx = np.floor((np.asarray(x_m, dtype=np.float64) - self.origin_x_m) / self.resolution_m)
         cy = np.floor((np.asarray(y_m, dtype=np.float64) - self.origin_y_m) / self.resolution_m)
         return cx.astype(np.int64), cy.astype(np.int64)
 
-    def cell_center(self, cx, cy) -> tuple[np.ndarray, np.ndarray]:
+    def cell_center(self, cx: npt.ArrayLike, cy: npt.ArrayLike
+                    ) -> tuple[np.ndarray, np.ndarray]:
         """Map-frame centre (x, y) [m] of cells."""
         r = self.resolution_m
         x = self.origin_x_m + (np.asarray(cx, dtype=np.float64) + 0.5) * r
         y = self.origin_y_m + (np.asarray(cy, dtype=np.float64) + 0.5) * r
         return x, y
 
-    def contains(self, cx, cy) -> np.ndarray:
+    def contains(self, cx: npt.ArrayLike, cy: npt.ArrayLike) -> np.ndarray:
         """Whether cell indices lie on the grid."""
         cx = np.asarray(cx)
         cy = np.asarray(cy)
@@ -107,7 +112,7 @@ class GridGeometry:
         dy = round((other.origin_y_m - self.origin_y_m) / self.resolution_m)
         return int(dx), int(dy)
 
-    def replace(self, **changes) -> GridGeometry:
+    def replace(self, **changes: Any) -> GridGeometry:
         return dataclasses.replace(self, **changes)
 
 
@@ -134,7 +139,7 @@ class OccupancyGrid:
         check(1 <= self.occupied_threshold <= 100, "occupied_threshold must be in [1, 100]")
 
     @classmethod
-    def unknown(cls, geometry: GridGeometry, **kw) -> OccupancyGrid:
+    def unknown(cls, geometry: GridGeometry, **kw: Any) -> OccupancyGrid:
         return cls(np.full(geometry.shape, UNKNOWN, dtype=np.int8), geometry, **kw)
 
     @property

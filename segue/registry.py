@@ -5,7 +5,7 @@ A typo in a name is an error that lists the valid names, never a silent fallback
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Generic, TypeVar
+from typing import Any, Generic, TypeVar
 
 T = TypeVar("T")
 
@@ -41,7 +41,7 @@ class Registry(Generic[T]):
                 f"unknown {self.kind} {name!r}; valid: {', '.join(self.names()) or '(none)'}"
             ) from None
 
-    def create(self, name: str, *args, **kwargs) -> T:
+    def create(self, name: str, *args: Any, **kwargs: Any) -> T:
         """Build the component registered as ``name``."""
         return self.get(name)(*args, **kwargs)
 

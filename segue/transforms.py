@@ -6,10 +6,15 @@ radians, counter-clockwise from +x (REP-103).
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
+if TYPE_CHECKING:  # numpy.typing needs numpy >= 1.20 at runtime; annotations only
+    import numpy.typing as npt
 
-def make_T(R: np.ndarray | None = None, t=(0.0, 0.0, 0.0)) -> np.ndarray:
+
+def make_T(R: np.ndarray | None = None, t: npt.ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
     """Homogeneous transform from a 3x3 rotation and a translation."""
     T = np.eye(4)
     if R is not None:
@@ -68,7 +73,7 @@ def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
-def wrap_angle(a):
+def wrap_angle(a: npt.ArrayLike) -> Any:
     """Angles wrapped into [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
 

@@ -125,7 +125,7 @@ def row_from_result(spec: EpisodeSpec, settings: Settings, result,
 
 
 def error_row(spec: EpisodeSpec, settings: Settings, message: str) -> dict[str, Any]:
-    row = {k: None for k in ROW_FIELDS}
+    row: dict[str, Any] = {k: None for k in ROW_FIELDS}
     row.update(spec_fields(spec, settings))
     row.update({"termination": "error", "error": message[-2000:], "artifacts": ""})
     return row
@@ -468,9 +468,10 @@ def _run_pool(todo: Sequence[EpisodeSpec], settings: Settings, out_dir: str, wor
 def _pool_loop(pending, settings, out_dir, workers, bars, finish, max_crash_retries, ctx, q,
                crashes) -> None:
     while pending:
+        # a fresh process per episode where Python allows it (3.11+; 3.8 reuses workers)
+        fresh: dict[str, Any] = {"max_tasks_per_child": 1} if sys.version_info >= (3, 11) else {}
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                    initializer=_worker_init, initargs=(q,),
-                                    max_tasks_per_child=1) as pool:
+                                    initializer=_worker_init, initargs=(q,), **fresh) as pool:
             futures = {pool.submit(run_spec, s, settings, out_dir): s for s in pending}
             pending = []
             broken = False
@@ -495,7 +496,9 @@ def _pool_loop(pending, settings, out_dir, workers, bars, finish, max_crash_retr
                     if broken:
                         break
             except KeyboardInterrupt:
-                pool.shutdown(wait=False, cancel_futures=True)
+                for f in futures:  # Executor.shutdown(cancel_futures=True) is 3.9+
+                    f.cancel()
+                pool.shutdown(wait=False)
                 raise
             if broken:  # the pool is unusable: every unfinished episode goes to a new one
                 for spec in futures.values():

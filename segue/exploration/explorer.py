@@ -20,7 +20,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -211,14 +211,17 @@ class Explorer:
 
     def _navigate(self, obs: ExplorationInput) -> None:
         event, why = self.tracker.update(obs.robot_pose, obs.time_s)
+        goal = self.goal
         if event == GoalEvent.REACHED:
-            self.strategy.notify_result(self.goal, True)
+            if goal is not None:
+                self.strategy.notify_result(goal, True)
             self.goal = None
             self._transition(ExplorerState.PLANNING, why)
             self._plan(obs)
             return
         if event == GoalEvent.FAILED:
-            self.strategy.notify_result(self.goal, False)
+            if goal is not None:
+                self.strategy.notify_result(goal, False)
             self.goal = None
             if self.tracker.gave_up:
                 n = self.tracker.consecutive_failures
@@ -253,11 +256,11 @@ class Explorer:
                              f"{self.done_reason}; return to the start pose failed: {why}")
 
     # -- bookkeeping ---------------------------------------------------------------------
-    def _track_path(self, pose) -> None:
+    def _track_path(self, pose: Sequence[float]) -> None:
         if self._last_pose is not None:
             self.path_length_m += float(np.hypot(pose[0] - self._last_pose[0],
                                                  pose[1] - self._last_pose[1]))
-        self._last_pose = tuple(float(v) for v in pose)
+        self._last_pose = (float(pose[0]), float(pose[1]), float(pose[2]))
 
     def _transition(self, state: ExplorerState, reason: str) -> None:
         self.state = state

@@ -26,6 +26,7 @@ is read and, as in explore_lite, unused.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import ndimage
@@ -142,7 +143,7 @@ class FrontierStrategy(StrategyBase):
     def _plan(self, obs: ExplorationInput) -> Goal | Done:
         frontiers = find_frontiers(obs.occupancy, obs.robot_pose[:2], self.config)
         self.last_frontiers = frontiers
-        info = {"n_frontiers": len(frontiers)}
+        info: dict[str, Any] = {"n_frontiers": len(frontiers)}
         if not frontiers:
             return Done("no frontiers left", info)
         centroids = np.array([f.centroid for f in frontiers])

@@ -155,7 +155,8 @@ def _kmeanspp(xy: np.ndarray, w: np.ndarray, K: int, rng: np.random.Generator) -
     return np.asarray(centers)
 
 
-def _m_step(xy, yaw, w, resp, min_std_m, max_kappa) -> PoseMixture:
+def _m_step(xy: np.ndarray, yaw: np.ndarray, w: np.ndarray, resp: np.ndarray, min_std_m: float,
+            max_kappa: float) -> PoseMixture:
     wr = w[:, None] * resp  # (N, K)
     nk = wr.sum(axis=0)
     alive = nk > 1e-12

@@ -17,6 +17,7 @@ in episodes, ROS time on the robot), so the tracker is deterministic.
 from __future__ import annotations
 
 import enum
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -81,8 +82,8 @@ class GoalTracker:
         m = self.config.max_consecutive_failures
         return m > 0 and self.consecutive_failures >= m
 
-    def send(self, goal: Pose2D, robot_pose, time_s: float, blacklist_on_failure: bool = True
-             ) -> None:
+    def send(self, goal: Pose2D, robot_pose: Sequence[float], time_s: float,
+             blacklist_on_failure: bool = True) -> None:
         """Send ``goal`` (preempting any current one) and start watching it."""
         self.client.send(goal)
         self.goal = goal
@@ -97,7 +98,7 @@ class GoalTracker:
             self.client.cancel()
         self.goal = None
 
-    def _distance(self, robot_pose) -> float:
+    def _distance(self, robot_pose: Sequence[float]) -> float:
         if self.goal is None:
             return np.inf
         return float(np.hypot(robot_pose[0] - self.goal.x, robot_pose[1] - self.goal.y))
@@ -112,7 +113,7 @@ class GoalTracker:
         self.goal = None
         return GoalEvent.FAILED, reason
 
-    def update(self, robot_pose, time_s: float) -> tuple[GoalEvent, str]:
+    def update(self, robot_pose: Sequence[float], time_s: float) -> tuple[GoalEvent, str]:
         """Check the current goal; returns the event and a reason for failures."""
         if self.goal is None:
             return GoalEvent.NONE, ""

@@ -12,7 +12,9 @@ nearly empty), the search starts from the nearest traversable cell that lies in 
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -20,6 +22,9 @@ from scipy import ndimage
 
 from segue.config import check
 from segue.grid import GridGeometry, OccupancyGrid
+
+if TYPE_CHECKING:
+    from segue.exploration.types import Blacklist
 
 _EIGHT = np.ones((3, 3), dtype=bool)
 
@@ -106,17 +111,17 @@ class ReachableSet:
                 out[i] = cells[int(np.argmin(d2))]
         return out
 
-    def excluding(self, blacklist) -> ReachableSet:
+    def excluding(self, blacklist: Blacklist | None) -> ReachableSet:
         """A copy whose mask leaves out every cell centre inside a blacklist entry."""
         if blacklist is None or len(blacklist) == 0:
             return self
         mask = self.mask.copy()
         g = self.geometry
         for x, y, r in blacklist.entries:
-            c0, r0 = g.world_to_cell(x - r, y - r)
-            c1, r1 = g.world_to_cell(x + r, y + r)
-            c0, c1 = max(int(c0), 0), min(int(c1), g.width - 1)
-            r0, r1 = max(int(r0), 0), min(int(r1), g.height - 1)
+            lo_x, lo_y = g.world_to_cell(x - r, y - r)
+            hi_x, hi_y = g.world_to_cell(x + r, y + r)
+            c0, c1 = max(int(lo_x), 0), min(int(hi_x), g.width - 1)
+            r0, r1 = max(int(lo_y), 0), min(int(hi_y), g.height - 1)
             if c0 > c1 or r0 > r1:
                 continue
             cx, cy = np.meshgrid(np.arange(c0, c1 + 1), np.arange(r0, r1 + 1))
@@ -159,7 +164,8 @@ def compute_reachable(
     return ReachableSet(g, mask, traversable, clearance, start)
 
 
-def _start_cell(free, traversable, g: GridGeometry, robot_xy, radius_m) -> tuple[int, int] | None:
+def _start_cell(free: np.ndarray, traversable: np.ndarray, g: GridGeometry,
+                robot_xy: Sequence[float], radius_m: float) -> tuple[int, int] | None:
     cx, cy = (int(v) for v in g.world_to_cell(robot_xy[0], robot_xy[1]))
     if g.contains(cx, cy) and traversable[cy, cx]:
         return cx, cy

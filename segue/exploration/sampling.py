@@ -192,7 +192,7 @@ def importance_sample(
     all_poses, all_scores, all_iter = [cur_poses], [cur_scores], [np.zeros(len(cur_poses), int)]
     n_fallback = 0
 
-    def fit(poses, scores) -> PoseMixture:
+    def fit(poses: np.ndarray, scores: np.ndarray) -> PoseMixture:
         return fit_pose_mixture(poses, np.clip(scores, 0.0, None), config.n_components, rng,
                                 max_iter=config.em_max_iter, min_std_m=config.min_std_m,
                                 max_kappa=config.max_kappa)

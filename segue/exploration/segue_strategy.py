@@ -40,6 +40,7 @@ from segue.exploration.scores import (
     MAX_POSE_SCORE,
     SCORE_SOURCES,
     PoseEvaluator,
+    ScoreMaps,
     ScorerFactory,
     ViewSettings,
     core_scorer_factory,
@@ -148,7 +149,7 @@ class SegueStrategy(StrategyBase):
             self._pending_visits.append(snap)
         self._goal_snapshot = None
 
-    def _absorb_visits(self, obs: ExplorationInput, maps) -> None:
+    def _absorb_visits(self, obs: ExplorationInput, maps: ScoreMaps) -> None:
         """Count, for each reached goal, the still-scored cells in its view that it left as
         they were when it was chosen."""
         if not self._pending_visits:

@@ -17,7 +17,7 @@ name                  strategy
 """
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from segue.config import ConfigError, from_dict
@@ -31,7 +31,7 @@ from segue.registry import Registry
 STRATEGIES: Registry[Strategy] = Registry("exploration strategy")
 
 
-def _segue_factory(name: str, sampler: str, score: str):
+def _segue_factory(name: str, sampler: str, score: str) -> Callable[..., Strategy]:
     def factory(params: Mapping[str, Any] | None = None, seed: int = 0,
                 scorer_factory: ScorerFactory | None = None) -> Strategy:
         values = dict(params or {})

@@ -57,7 +57,7 @@ def class_index(name: str) -> int:
         raise KeyError(f"unknown ADE20K class {name!r}") from None
 
 
-def colorize(class_map: np.ndarray, void_rgb=(0, 0, 0)) -> np.ndarray:
+def colorize(class_map: np.ndarray, void_rgb: tuple[int, int, int] = (0, 0, 0)) -> np.ndarray:
     """RGB image (H, W, 3) uint8 of a class map (indices 0..149; -1 or out of range = void)."""
     cm = np.asarray(class_map)
     out = np.empty(cm.shape + (3,), dtype=np.uint8)

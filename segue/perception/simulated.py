@@ -266,7 +266,7 @@ class SimulatedExtractor:
         hist = np.bincount((pid * (m + 1) + cls).ravel(), weights=q.ravel(),
                            minlength=ph * pw * (m + 1)).reshape(ph * pw, m + 1)[:, 1:]
         npix = np.bincount(pid.ravel(), minlength=ph * pw).astype(np.float64)
-        hist *= (c.signal_logit / npix)[:, None]
+        hist = hist * (c.signal_logit / npix)[:, None]
         feats = hist.astype(np.float32) @ self.codes
         rng = np.random.default_rng([c.seed, 1, self._frames])
         self._frames += 1

@@ -69,7 +69,7 @@ def _type_name(t) -> str:
     if origin is tuple:
         args = typing.get_args(t)
         return f"{_type_name(args[0]) if args else 'any'}[]"
-    if origin is typing.Union or origin is types.UnionType:
+    if origin is typing.Union or origin is getattr(types, "UnionType", typing.Union):  # 3.10+
         args = [a for a in typing.get_args(t) if a is not type(None)]
         return " or ".join(_type_name(a) for a in args) + " or null"
     if t is dict or origin is dict:

@@ -57,8 +57,9 @@ class RayCaster:
         t, tri = self._scene.cast(rays, tnear, tfar, self.num_threads, self.batching)
         return RayHits(t, tri)
 
-    def cast_from(self, origin, directions: np.ndarray, R_world_sensor: np.ndarray | None = None,
-                  tnear: float = 0.0, tfar: float = 1e30) -> RayHits:
+    def cast_from(self, origin: np.ndarray, directions: np.ndarray,
+                  R_world_sensor: np.ndarray | None = None, tnear: float = 0.0,
+                  tfar: float = 1e30) -> RayHits:
         """Rays from one world origin (3,) along (N, 3) directions given in a sensor frame.
 
         The directions are rotated into the world by ``R_world_sensor`` (identity when None) in

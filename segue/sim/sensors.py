@@ -94,7 +94,7 @@ class CameraConfig:
               "need 0 < min_depth_m < max_depth_m <= far_clip_m")
         check(self.backend in CAMERA_BACKENDS, f"backend must be one of {CAMERA_BACKENDS}")
         check(0 <= self.ambient <= 1, "ambient must be in [0, 1]")
-        check(len(self.light_dir) == 3 and np.linalg.norm(self.light_dir) > 0,
+        check(len(self.light_dir) == 3 and bool(np.linalg.norm(self.light_dir) > 0),
               "light_dir must be a non-zero 3-vector")
         check(len(self.background_rgb) == 3 and all(0 <= c <= 255 for c in self.background_rgb),
               "background_rgb must be 3 values in 0..255")

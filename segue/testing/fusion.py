@@ -48,7 +48,8 @@ class ReferenceFusion:
         self.reference_score = np.full(c, np.nan, dtype=np.float32)  # at the last checkpoint
         self.dirty = np.zeros(c, dtype=bool)  # updated since the last checkpoint
 
-    def integrate(self, points_map, features, logits=None, weights=None) -> int:
+    def integrate(self, points_map: np.ndarray, features: np.ndarray,
+                  logits: np.ndarray | None = None, weights: np.ndarray | None = None) -> int:
         """Fuse K observations; returns the number of touched cells."""
         g = self.geometry
         pts = np.asarray(points_map, dtype=np.float64)
