@@ -58,13 +58,13 @@ def welch_p(a: Sequence[float], b: Sequence[float]) -> float:
     """Two-sided Welch t-test p-value (NaN with fewer than two values a side or no spread)."""
     from scipy import stats
 
-    a = np.asarray(a, np.float64)
-    b = np.asarray(b, np.float64)
-    if a.size < 2 or b.size < 2 or (a.std() == 0 and b.std() == 0):
+    xa = np.asarray(a, np.float64)
+    xb = np.asarray(b, np.float64)
+    if xa.size < 2 or xb.size < 2 or (xa.std() == 0 and xb.std() == 0):
         return math.nan
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # nearly identical samples
-        return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+        return float(stats.ttest_ind(xa, xb, equal_var=False).pvalue)
 
 
 def _stat(rows, world: str, method: str):

@@ -171,8 +171,8 @@ class RrgNbvStrategy(StrategyBase):
             self.edges[int(i)].discard(int(j))
             self.edges[int(j)].discard(int(i))
 
-    def _ensure_robot_node(self, robot_xy: np.ndarray, reach: ReachableSet) -> int | None:
-        """Index of the node the robot stands at (adding it if needed), or None."""
+    def _ensure_robot_node(self, robot_xy: np.ndarray, reach: ReachableSet) -> int:
+        """Index of the node the robot stands at (adding it if needed)."""
         c = self.config
         start = reach.nearest(robot_xy[None, :])[0]
         alive = np.nonzero(self.alive)[0]
