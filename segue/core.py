@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Tuple
 
 import numpy as np
 
@@ -290,8 +291,8 @@ class OccupancyMapperConfig:
     clamp_max_prob: float = _OCC_DEFAULTS.clamp_max_prob  #: log-odds clamp, upper
     occupied_prob: float = _OCC_DEFAULTS.occupied_prob  #: occupied at or above
     crop_body: bool = _OCC_DEFAULTS.crop_body  #: drop points inside the body box
-    body_min_sensor_m: tuple[float, float, float] = _OCC_DEFAULTS.body_min_sensor_m
-    body_max_sensor_m: tuple[float, float, float] = _OCC_DEFAULTS.body_max_sensor_m
+    body_min_sensor_m: Tuple[float, float, float] = _OCC_DEFAULTS.body_min_sensor_m
+    body_max_sensor_m: Tuple[float, float, float] = _OCC_DEFAULTS.body_max_sensor_m
     grow_margin_m: float = _OCC_DEFAULTS.grow_margin_m  #: growth margin past a scan [m]
     #: scans that would make the grid larger than this (a wild pose) are rejected [m]
     max_grid_size_m: float = _OCC_DEFAULTS.max_grid_size_m

@@ -24,7 +24,7 @@ import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Dict, List, Optional
 
 import numpy as np
 
@@ -320,10 +320,10 @@ class Settings:
 
     max_sim_time_s: float = 900.0
     max_path_length_m: float = float("inf")
-    projection: str | None = None  #: None = EpisodeConfig's default
-    extractor: str | None = None  #: None = EpisodeConfig's default
+    projection: Optional[str] = None  #: None = EpisodeConfig's default
+    extractor: Optional[str] = None  #: None = EpisodeConfig's default
     #: world name -> start poses used (recorded for the run; filled in by :func:`plan`)
-    start_poses: dict[str, list[list[float]]] = field(default_factory=dict)
+    start_poses: Dict[str, List[List[float]]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         return {

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Tuple
 
 import numpy as np
 
@@ -78,7 +79,7 @@ class SimulatedExtractorConfig:
     border_fraction: float = 0.15  #: width of the border band, fraction of min(H, W)
     border_min_quality: float = 0.4  #: q_border at the image edge
     confusion_similarity: float = 0.8  #: cosine between codes of classes in one group
-    confusion_groups: tuple[tuple[str, ...], ...] = DEFAULT_CONFUSION_GROUPS
+    confusion_groups: Tuple[Tuple[str, ...], ...] = DEFAULT_CONFUSION_GROUPS
     compute_logits: bool = True  #: also return the head's logits on the patch grid
 
     def __post_init__(self) -> None:

@@ -24,6 +24,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Tuple
 
 import numpy as np
 import rospy
@@ -65,7 +66,7 @@ class SimNodeConfig:
     #: "embedded" (the package's apartment), "small_house" / "bookstore" (the shared worlds,
     #: under $SEGUE_SHARED_DIR/worlds), or the path of a Gazebo .world file
     world: str = "embedded"
-    model_paths: tuple[str, ...] = ()  #: extra Gazebo model folders (GAZEBO_MODEL_PATH's role)
+    model_paths: Tuple[str, ...] = ()  #: extra Gazebo model folders (GAZEBO_MODEL_PATH's role)
     seed: int = 0  #: seeds the sensor noise
     step_s: float = 0.05  #: simulated time per cycle [s]: /clock, tf, odometry and control rate
     #: at most this many times real time; 0 = as fast as the CPU allows
@@ -76,7 +77,7 @@ class SimNodeConfig:
     publish_labels: bool = True  #: camera/labels (16UC1, ground truth)
     #: topics (resolved like the node's own) that must have a subscriber before time starts
     #: (the sim waits, /clock at 0, so that nothing is missed while nodes come up)
-    wait_for_subscribers: tuple[str, ...] = ()
+    wait_for_subscribers: Tuple[str, ...] = ()
     stats_period_s: float = 30.0  #: wall time between progress lines in the log [s]
     sim: SimConfig = field(default_factory=SimConfig)
     navigation: NavigationConfig = field(default_factory=NavigationConfig)

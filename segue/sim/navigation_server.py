@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from typing import Tuple
 
 import numpy as np
 
@@ -88,7 +89,7 @@ class NavigationConfig:
     progress_distance_m: float = 0.2
     blocked_check_period_s: float = 0.5  #: how often the remaining path is checked for lethal cells
     #: behaviours tried in turn when the robot is stuck (empty: abort at once)
-    recovery_behaviors: tuple[str, ...] = ("clear", "back_up", "rotate", "back_up", "rotate")
+    recovery_behaviors: Tuple[str, ...] = ("clear", "back_up", "rotate", "back_up", "rotate")
     #: stuck: commanded to move, yet moved less than 0.02 m and turned less than 0.05 rad in this
     #: long [s] (0 = only the progress timeout detects it)
     stuck_timeout_s: float = 2.0

@@ -8,6 +8,7 @@ in ``base_link`` [m, rad]; ``base_link`` sits on the floor at the robot's rotati
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Tuple
 
 import numpy as np
 
@@ -43,7 +44,7 @@ class LidarConfig:
     rate_hz: float = 10.0  #: revolutions per second
     range_noise_std_m: float = 0.0  #: Gaussian range noise (seeded by the simulator)
     #: velodyne in base_link: (x, y, z, roll, pitch, yaw) [m, rad]
-    mount: tuple[float, ...] = (0.0, 0.0, 0.40, 0.0, 0.0, 0.0)
+    mount: Tuple[float, ...] = (0.0, 0.0, 0.40, 0.0, 0.0, 0.0)
     frame_id: str = "velodyne"
 
     def __post_init__(self) -> None:
@@ -80,10 +81,10 @@ class CameraConfig:
     far_clip_m: float = 100.0  #: nothing farther is drawn at all
     backend: str = "raster"  #: "raster" (C++ z-buffer) or "raycast" (Embree, the reference)
     ambient: float = 0.45  #: shading: colour * (ambient + (1 - ambient) * |n . light|)
-    light_dir: tuple[float, ...] = (0.3, 0.5, 0.8)  #: world-frame direction to the light
-    background_rgb: tuple[int, ...] = (178, 178, 178)  #: where no surface is drawn
+    light_dir: Tuple[float, ...] = (0.3, 0.5, 0.8)  #: world-frame direction to the light
+    background_rgb: Tuple[int, ...] = (178, 178, 178)  #: where no surface is drawn
     #: camera_link in base_link: (x, y, z, roll, pitch, yaw) [m, rad]
-    mount: tuple[float, ...] = (0.15, 0.0, 0.55, 0.0, 0.0, 0.0)
+    mount: Tuple[float, ...] = (0.15, 0.0, 0.55, 0.0, 0.0, 0.0)
     frame_id: str = "camera_optical_frame"
 
     def __post_init__(self) -> None:

@@ -17,6 +17,7 @@ Everything a ROS node publishes comes from here (see docs/simulator.md for the t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -59,7 +60,7 @@ class SimConfig:
     #: (x, y, yaw) start pose in the map; None = the world's spawn pose (the embedded world's
     #: own, or a shared world's documented one from sim/data/start_poses.yaml), else the pose
     #: nearest the map origin with ``start_clearance_m`` of open space around it
-    start_pose: tuple[float, ...] | None = None
+    start_pose: Optional[Tuple[float, ...]] = None
     start_clearance_m: float = 1.0  #: clearance the fallback start-pose search demands [m]
     physics_dt_s: float = 0.02  #: robot integration step inside :meth:`Simulator.step`
     enable_lidar: bool = True

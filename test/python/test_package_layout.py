@@ -3,6 +3,7 @@ helpers, used only by test/ and bench/)."""
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -87,3 +88,34 @@ def test_importing_the_runtime_package_loads_no_testing_module():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                        cwd=PACKAGE.parent)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+_PEP585_604 = re.compile(r"\b(list|tuple|dict|set|frozenset|type)\[|\|")
+
+
+def _config_annotations_3_9_plus(source: str) -> list[str]:
+    """Fields of ``*Config`` / ``*Settings`` dataclasses annotated with ``tuple[...]``,
+    ``list[...]``, ``X | None`` and the like: segue.config.from_dict evaluates these annotations
+    (typing.get_type_hints), which raises TypeError under Python 3.8 (the robot's Noetic)."""
+    bad = []
+    for node in ast.walk(ast.parse(source)):
+        if not (isinstance(node, ast.ClassDef) and node.name.endswith(("Config", "Settings"))):
+            continue
+        if not any("dataclass" in ast.unparse(d) for d in node.decorator_list):
+            continue
+        for st in node.body:
+            if isinstance(st, ast.AnnAssign) and _PEP585_604.search(ast.unparse(st.annotation)):
+                bad.append(f"{node.name}.{ast.unparse(st.target)}: {ast.unparse(st.annotation)}")
+    return bad
+
+
+def test_config_annotations_evaluate_under_python_3_8():
+    probe = ("@dataclass(frozen=True)\nclass XConfig:\n    a: tuple[float, ...] = ()\n"
+             "    b: Optional[Tuple[int, int]] = None\n    c: str | None = None\n"
+             "class Other:\n    d: list[int]\n")
+    assert _config_annotations_3_9_plus(probe) == ["XConfig.a: tuple[float, ...]",
+                                                   "XConfig.c: str | None"]
+    bad = {str(p.relative_to(PACKAGE.parent)): _config_annotations_3_9_plus(p.read_text())
+           for p in PACKAGE.rglob("*.py")}
+    bad = {k: v for k, v in bad.items() if v}
+    assert not bad, f"use typing.Tuple / List / Dict / Optional in Config fields: {bad}"
