@@ -16,7 +16,7 @@ JOBS  ?= $(shell nproc)
 CMAKE_ARGS := -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCMAKE_BUILD_TYPE=Release -DCATKIN_ENABLE_TESTING=ON
 ENV := source $(WS)/devel/setup.bash && export ROS_HOME=$(BUILD)/ros_home &&
 
-.PHONY: all setup src-links build test demo bench eval lint py38 clean
+.PHONY: all setup src-links build test demo bench eval lint py38 typecheck clean
 
 all: build
 
@@ -49,6 +49,10 @@ lint: setup
 # .build/py38, the C++ module built for it against pybind11 2.4): scripts/check_py38.sh.
 py38: build
 	@bash scripts/check_py38.sh test $(WS)
+
+# mypy on segue/ (tiers and known errors: [tool.mypy] in pyproject.toml); no build needed
+typecheck: setup
+	@bash scripts/typecheck.sh
 
 test: build
 	@$(ENV) bash scripts/run_tests.sh $(WS)

@@ -24,6 +24,11 @@ fi
 section "lint: vermin (minimum Python 3.8)"
 if ! bash "$repo/scripts/check_py38.sh" lint; then failures+=("vermin"); fi
 
+section "typecheck: mypy"
+if ! bash "$repo/scripts/typecheck.sh"; then
+  failures+=("mypy")
+fi
+
 section "gtest + rostest + launch checks (catkin run_tests)"
 if ! (cd "$ws" && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 run_tests -j2 > "$ws/../run_tests.log" 2>&1); then
   tail -n 80 "$ws/../run_tests.log"

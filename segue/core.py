@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Tuple
 
 import numpy as np
 
@@ -35,7 +36,7 @@ from segue.config import ConfigError, check
 from segue.grid import DEFAULT_OCCUPIED_THRESHOLD, GridGeometry, OccupancyGrid
 
 try:
-    from segue import _core
+    import segue._core as _core  # compiled (pybind11), no stubs: Any to mypy
 except ImportError as exc:  # pragma: no cover - only without a build
     raise ImportError(
         "segue._core (the compiled C++ core) is not importable. Build the package with "
@@ -290,8 +291,8 @@ class OccupancyMapperConfig:
     clamp_max_prob: float = _OCC_DEFAULTS.clamp_max_prob  #: log-odds clamp, upper
     occupied_prob: float = _OCC_DEFAULTS.occupied_prob  #: occupied at or above
     crop_body: bool = _OCC_DEFAULTS.crop_body  #: drop points inside the body box
-    body_min_sensor_m: tuple[float, float, float] = _OCC_DEFAULTS.body_min_sensor_m
-    body_max_sensor_m: tuple[float, float, float] = _OCC_DEFAULTS.body_max_sensor_m
+    body_min_sensor_m: Tuple[float, float, float] = _OCC_DEFAULTS.body_min_sensor_m
+    body_max_sensor_m: Tuple[float, float, float] = _OCC_DEFAULTS.body_max_sensor_m
     grow_margin_m: float = _OCC_DEFAULTS.grow_margin_m  #: growth margin past a scan [m]
     #: scans that would make the grid larger than this (a wild pose) are rejected [m]
     max_grid_size_m: float = _OCC_DEFAULTS.max_grid_size_m

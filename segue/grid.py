@@ -14,8 +14,12 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:  # numpy.typing needs numpy >= 1.20 at runtime; annotations only
+    import numpy.typing as npt
 
 from segue.config import check
 
@@ -68,20 +72,22 @@ class GridGeometry:
             self.origin_y_m + self.height * r,
         )
 
-    def world_to_cell(self, x_m, y_m) -> tuple[np.ndarray, np.ndarray]:
+    def world_to_cell(self, x_m: npt.ArrayLike, y_m: npt.ArrayLike
+                      ) -> tuple[np.ndarray, np.ndarray]:
         """Integer cell indices (cx, cy) of map-frame points (not clipped to the grid)."""
         cx = np.floor((np.asarray(x_m, dtype=np.float64) - self.origin_x_m) / self.resolution_m)
         cy = np.floor((np.asarray(y_m, dtype=np.float64) - self.origin_y_m) / self.resolution_m)
         return cx.astype(np.int64), cy.astype(np.int64)
 
-    def cell_center(self, cx, cy) -> tuple[np.ndarray, np.ndarray]:
+    def cell_center(self, cx: npt.ArrayLike, cy: npt.ArrayLike
+                    ) -> tuple[np.ndarray, np.ndarray]:
         """Map-frame centre (x, y) [m] of cells."""
         r = self.resolution_m
         x = self.origin_x_m + (np.asarray(cx, dtype=np.float64) + 0.5) * r
         y = self.origin_y_m + (np.asarray(cy, dtype=np.float64) + 0.5) * r
         return x, y
 
-    def contains(self, cx, cy) -> np.ndarray:
+    def contains(self, cx: npt.ArrayLike, cy: npt.ArrayLike) -> np.ndarray:
         """Whether cell indices lie on the grid."""
         cx = np.asarray(cx)
         cy = np.asarray(cy)
@@ -106,7 +112,7 @@ class GridGeometry:
         dy = round((other.origin_y_m - self.origin_y_m) / self.resolution_m)
         return int(dx), int(dy)
 
-    def replace(self, **changes) -> GridGeometry:
+    def replace(self, **changes: Any) -> GridGeometry:
         return dataclasses.replace(self, **changes)
 
 
@@ -133,7 +139,7 @@ class OccupancyGrid:
         check(1 <= self.occupied_threshold <= 100, "occupied_threshold must be in [1, 100]")
 
     @classmethod
-    def unknown(cls, geometry: GridGeometry, **kw) -> OccupancyGrid:
+    def unknown(cls, geometry: GridGeometry, **kw: Any) -> OccupancyGrid:
         return cls(np.full(geometry.shape, UNKNOWN, dtype=np.int8), geometry, **kw)
 
     @property
@@ -152,6 +158,31 @@ class OccupancyGrid:
 
     def copy(self) -> OccupancyGrid:
         return OccupancyGrid(self.data.copy(), self.geometry, self.occupied_threshold)
+
+
+def resample_aligned(values: np.ndarray, src: GridGeometry, dst: GridGeometry,
+                     fill: Any) -> np.ndarray:
+    """``values`` (an array on ``src``) copied onto the aligned grid ``dst``, ``fill`` elsewhere.
+
+    The one grid-window copy of the package: a grown, shrunk, shifted or disjoint ``dst`` gets
+    every cell it shares with ``src`` (same dtype as ``values``; trailing axes are kept, so
+    ``(H, W, N)`` arrays work too). ValueError if ``values`` is not ``src``-shaped, or if the
+    grids do not share a resolution or their origins are not a whole number of cells apart
+    (:meth:`GridGeometry.offset_of`).
+    """
+    values = np.asarray(values)
+    if values.shape[:2] != src.shape:
+        raise ValueError(f"resample_aligned: values of shape {values.shape} are not on the "
+                         f"source grid {src.shape} (height, width)")
+    out = np.full(dst.shape + values.shape[2:], fill, dtype=values.dtype)
+    if src.size == 0 or dst.size == 0:
+        return out
+    dx, dy = dst.offset_of(src)  # src cell (i, j) is dst cell (i + dx, j + dy)
+    x0, y0 = max(0, dx), max(0, dy)
+    x1, y1 = min(dst.width, dx + src.width), min(dst.height, dy + src.height)
+    if x1 > x0 and y1 > y0:
+        out[y0:y1, x0:x1] = values[y0 - dy:y1 - dy, x0 - dx:x1 - dx]
+    return out
 
 
 def load_map_server(yaml_path: str | Path) -> OccupancyGrid:

@@ -17,11 +17,7 @@ a handful of cells neither attract the robot nor keep the exploration from termi
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import (
-    Any,
-    Callable,  # subscripted at run time (aliases): collections.abc on 3.9+ only
-    Protocol,
-)
+from typing import Any, Callable, Protocol
 
 import numpy as np
 
