@@ -23,11 +23,12 @@ backend: grid2d             # grid2d (2D fast path) | octomap (OctoMap + project
 resolution_m: 0.05          # grid cell edge [m]
 octomap_resolution_m: 0.05  # voxel edge [m] (octomap backend)
 min_range_m: 0.0            # nearer points are dropped [m]
-max_range_m: 10.0           # rays are cut here: free space up to it, no obstacle [m]
+max_range_m: 30.0           # rays are cut here: free space up to it, no obstacle [m] (VLP-16 indoors)
 obstacle_min_z_m: 0.10      # map z of the obstacle band's bottom: below = floor, clears only [m]
 obstacle_max_z_m: 1.80      # map z of the band's top: above = ceiling/overhang [m]
-clear_rays_above_band: false  # grid2d: rays to points above the band clear up to where they leave it
-clear_max_z_m: .inf         # grid2d: rays clear cells only where they are at most this high [m]
+clear_rays_above_band: true  # grid2d: rays to points above the band clear up to where they leave it
+clear_max_z_m: .inf         # grid2d: rays clear cells only where they are at most this high [m];
+                            # .inf = the paper's projection, 0.45 = low-beam clearing (mapping.launch arg)
 prob_hit: 0.7               # occupancy probability of a hit
 prob_miss: 0.4              # occupancy probability of a miss
 clamp_min_prob: 0.12        # log-odds clamping bounds

@@ -8,11 +8,10 @@
 # come up; /clock stays at 0 until then).
 wait_for_subscribers: [velodyne_points, camera/rgb/image_raw, move_base/status]
 
-# The built-in move_base plans for a disc; the Jackal is a 0.508 x 0.430 m box (circumscribed
-# radius 0.333 m). With the simulator's defaults (lethal radius 0.25 m, 0.6 m lookahead) the
-# robot cuts corners and wedges against thin obstacles such as the embedded bedroom's open door
-# leaf; the in-process episode runner (segue.episode) uses these values for the same reason.
-navigation:
-  lookahead_m: 0.3
-  planner:
-    robot_radius_m: 0.33
+# Navigation: NavigationConfig's defaults, the same as segue.episode's (the Jackal's
+# circumscribed radius 0.333 m, 0.3 m lookahead); nothing to set here.
+
+# Each camera frame waits until the semantic mapper has handled the one before (its
+# ~frame_done stamps), so that no frame is dropped as "busy" whatever the machine's speed: the
+# simulator waits, as segue.episode fuses every frame.
+wait_for_frame_done: semantic_mapper/frame_done

@@ -24,9 +24,12 @@
   <!-- pose scoring: core (in the explorer) | service (the pose_scorer nodelet's ScorePoses) -->
   <arg name="scorer" default="core"/>
   <arg name="extractor" default="simulated"/>
-  <!-- depth (the simulated RGB-D camera's depth pixels, as segue.episode) | lidar (the paper's
-       LiDAR points; on the robot) -->
-  <arg name="projection_source" default="depth"/>
+  <!-- lidar (the paper's LiDAR points, as segue.episode) | depth (the simulated RGB-D camera's
+       depth pixels) -->
+  <arg name="projection_source" default="lidar"/>
+  <!-- occupancy_mapper's clear_max_z_m: "" = the paper's grid (every beam clears its way within
+       the obstacle band, as segue.episode); 0.45 = low-beam clearing (docs/exploration.md) -->
+  <arg name="clear_max_z_m" default=""/>
 
   <param name="use_sim_time" value="true"/>
 
@@ -40,10 +43,7 @@
   <include file="$(find segue)/launch/mapping.launch">
     <arg name="extractor" value="$(arg extractor)"/>
     <arg name="projection_source" value="$(arg projection_source)"/>
-    <!-- as segue.episode: the simulated VLP-16 sits 0.40 m up; beams clear cells only up to 5 cm
-         above it, so the tops of low furniture stay unknown instead of becoming known free cells
-         that no sensor can give a feature (with .inf SeGuE never stopped in the apartment) -->
-    <arg name="clear_max_z_m" value="0.45"/>
+    <arg name="clear_max_z_m" value="$(arg clear_max_z_m)"/>
   </include>
 
   <node pkg="segue" type="explorer" name="explorer" output="screen" required="true">

@@ -121,3 +121,45 @@ class PinholeCamera:
         x = (u - self.cx) / self.fx
         y = (v - self.cy) / self.fy
         return np.stack([x, y, np.ones_like(x)], axis=-1)
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    """A camera as its datasheet states it, reduced to the rectified pinhole image the mappers
+    see: image size and the vertical field of view; the horizontal one follows from the aspect
+    ratio (a rectified pinhole image cannot keep a datasheet's "max" horizontal and vertical
+    field of view at once)."""
+
+    name: str
+    width: int  #: image columns [px]
+    height: int  #: image rows [px]
+    vfov_deg: float  #: vertical field of view [deg]
+
+    def __post_init__(self) -> None:
+        check(self.width > 0 and self.height > 0, "camera width and height must be > 0")
+        check(0.0 < self.vfov_deg < 180.0, "vfov_deg must be in (0, 180)")
+
+    @property
+    def hfov_deg(self) -> float:
+        """Horizontal field of view of the square-pixel pinhole image [deg]."""
+        half_v = np.radians(self.vfov_deg) / 2.0
+        return float(np.degrees(2.0 * np.arctan(np.tan(half_v) * self.width / self.height)))
+
+    @property
+    def hfov_rad(self) -> float:
+        return float(np.radians(self.hfov_deg))
+
+    def pinhole(self) -> PinholeCamera:
+        return PinholeCamera.from_hfov(self.width, self.height, self.hfov_rad)
+
+
+#: The paper's camera, the one camera model of the package: a Stereolabs ZED 2i with its standard
+#: 2.1 mm lens (the datasheet: 110 (H) x 70 (V) x 120 (D) degrees "max" field of view, 16:9
+#: HD720 at 1280 x 720), at half resolution (640 x 360, what the feature extractor needs). The
+#: datasheet's 110 x 70 degrees are those of the raw sensor; the rectified 16:9 pinhole image
+#: keeps the 70 degree vertical field of view, so its horizontal one is
+#: 2 atan(16/9 tan 35 deg) = 102.4 degrees (the ZED SDK's rectified HD720 calibration has about
+#: the same, fx near 530 px at 1280 columns). The simulated camera (``segue.sim.sensors.
+#: CameraConfig``), the view model of pose scoring (``segue.exploration.scores.ViewSettings``,
+#: ``config/view.yaml``) and the docs take their field of view from here.
+ZED2I = CameraModel("ZED 2i, 2.1 mm lens, HD720 rectified, half resolution", 640, 360, 70.0)

@@ -46,11 +46,19 @@ def _sim_config():
 def _occupancy_config():
     from segue.core import OccupancyMapperConfig
 
-    # Beams clear cells only up to 5 cm above the VLP-16 (mounted at 0.40 m): a beam rising above
-    # a bed or a sofa says nothing about the column below it, and without the limit the tops of
-    # low furniture became "known free" cells that no LiDAR point (and, with the LiDAR
-    # projection, no feature) can ever reach (8 % of the known cells of the embedded world).
-    return OccupancyMapperConfig(max_range_m=10.0, clear_max_z_m=0.45)
+    # the C++ struct's defaults: the paper's grid (every beam clears its way within the obstacle
+    # band, 30 m indoor range)
+    return OccupancyMapperConfig()
+
+
+def low_beam_occupancy_config():
+    """The low-beam clearing option (``OccupancyMapperConfig.clear_max_z_m`` 5 cm above the
+    VLP-16): beams clear cells only while they are low, so the tops of beds and sofas stay unknown
+    instead of free. Safer for navigation; give it as ``EpisodeConfig.navigation_occupancy``
+    (the navigation server plans on it; the metrics stay on the paper's grid)."""
+    from segue.core import LOW_BEAM_CLEAR_MAX_Z_M, OccupancyMapperConfig
+
+    return OccupancyMapperConfig(clear_max_z_m=LOW_BEAM_CLEAR_MAX_Z_M)
 
 
 def _navigation_config():
@@ -73,14 +81,15 @@ def _projection_config():
 
 @dataclass(frozen=True)
 class EpisodeConfig:
-    """Everything an episode needs besides the world, the method name and the seed."""
+    """Everything an episode needs besides the world, the method name and the seed. The
+    defaults are the paper's setup (docs/exploration.md, "The paper's configuration")."""
 
     max_sim_time_s: float = 900.0  #: budget of simulated time [s]
     max_path_length_m: float = float("inf")  #: budget of driven distance [m]
     control_dt_s: float = 0.05  #: simulator and navigation step [s]
     explorer_period_s: float = 0.25  #: how often the explorer sees new maps [s]
     metrics_period_s: float = 2.0  #: spacing of the metric curves [s of sim time]
-    projection: str = "depth"  #: "depth" (RGB-D image) or "lidar" (LiDAR points, the paper's)
+    projection: str = "lidar"  #: "lidar" (LiDAR points, the paper's) or "depth" (RGB-D image)
     #: integrate a camera frame at most this often [s of sim time] (0 = every frame, 5 Hz);
     #: stands in for a feature extractor slower than the camera (DINOv2 on the robot). The
     #: simulated camera then renders at this rate (frames that would be skipped are not made)
@@ -91,7 +100,11 @@ class EpisodeConfig:
     strategy_params: Mapping[str, Any] = field(default_factory=dict)  #: the strategy's Config
     explorer: ExplorerConfig = field(default_factory=ExplorerConfig)
     sim: Any = field(default_factory=_sim_config)  #: segue.sim.simulator.SimConfig
-    occupancy: Any = field(default_factory=_occupancy_config)  #: core.OccupancyMapperConfig
+    #: core.OccupancyMapperConfig of the grid the explorer and the metrics use (the paper's)
+    occupancy: Any = field(default_factory=_occupancy_config)
+    #: a second core.OccupancyMapperConfig for the grid the navigation server plans on (e.g.
+    #: :func:`low_beam_occupancy_config`); None = it plans on ``occupancy``'s grid
+    navigation_occupancy: Any = None
     navigation: Any = field(default_factory=_navigation_config)  #: sim NavigationConfig
     semantic: Any = field(default_factory=_semantic_config)  #: mapping.SemanticMapConfig
     projection_config: Any = field(default_factory=_projection_config)  #: ProjectionConfig
@@ -118,7 +131,7 @@ class EpisodeResult:
 
     method: str
     seed: int
-    termination: str  #: why the episode ended
+    termination: str  #: why the episode ended (the explorer's reason, or the budget)
     explorer_state: str  #: "done", "failed", or the state the budget interrupted
     terminated_by_explorer: bool  #: the explorer ended it (not a budget)
     sim_time_s: float
@@ -133,6 +146,9 @@ class EpisodeResult:
     goals_failed: int
     planning_times_s: np.ndarray  #: wall time of every planning call [s]
     timings_s: dict[str, float]  #: wall time per component [s]
+    #: which rule ended it (``segue.exploration.types.ENDING_RULES``: tau, gate,
+    #: no_reachable_pose, no_frontier, no_gain, navigation_failures, budget)
+    ending_rule: str = ""
 
     @property
     def final_coverage(self) -> float:
@@ -145,7 +161,7 @@ class EpisodeResult:
 
 
 def _load_world(world):
-    if isinstance(world, str | Path):
+    if isinstance(world, (str, Path)):
         if str(world) == "embedded":
             from segue.sim.embedded import embedded_world
 
@@ -185,168 +201,232 @@ def run_episode(world, method: str, config: EpisodeConfig | None = None,
 
 def _run_episode(world, method: str, cfg: EpisodeConfig, seed: int,
                  progress: Callable[[float, float], None] | None) -> EpisodeResult:
-    from segue.core import OccupancyMapper
-    from segue.mapping.metrics import average_entropy, coverage
-    from segue.mapping.projection import project_depth, project_points
-    from segue.mapping.semantic_map import SemanticMap
-    from segue.perception import EXTRACTORS
-    from segue.sim.navigation_server import InProcessNavigationClient, NavigationServer
-    from segue.sim.sensors import LidarMeasurement
-    from segue.sim.simulator import Simulator
-    from segue.transforms import invert
+    ep = _Episode(world, method, cfg, seed, progress)
+    while True:
+        frames = ep.sense()
+        ep.fuse(frames)
+        ep.sample_metrics()
+        if ep.plan() or ep.budget_spent():
+            break
+        ep.drive()
+    return ep.result()
 
-    wall0 = time.perf_counter()
-    timings = {k: 0.0 for k in ("sim", "occupancy", "perception", "semantic", "explorer",
-                                "navigation", "metrics")}
 
-    def tick(key: str, t0: float) -> float:
+class _Episode:
+    """One running episode: the components, the loop's state, and its named steps (each times
+    itself into ``timings``)."""
+
+    def __init__(self, world, method: str, cfg: EpisodeConfig, seed: int,
+                 progress: Callable[[float, float], None] | None) -> None:
+        from segue.core import OccupancyMapper
+        from segue.perception import EXTRACTORS
+        from segue.sim.navigation_server import InProcessNavigationClient, NavigationServer
+        from segue.sim.simulator import Simulator
+        from segue.transforms import invert
+
+        self.wall0 = time.perf_counter()
+        self.timings = {k: 0.0 for k in ("sim", "occupancy", "perception", "semantic", "explorer",
+                                         "navigation", "metrics")}
+        self.method, self.cfg, self.seed, self.progress = method, cfg, seed, progress
+        sim_cfg = cfg.sim
+        if cfg.semantic_period_s > 0 and sim_cfg.camera.rate_hz * cfg.semantic_period_s > 1.0:
+            # frames the semantic mapper would skip are not rendered at all
+            sim_cfg = dataclasses.replace(sim_cfg, camera=dataclasses.replace(
+                sim_cfg.camera, rate_hz=1.0 / cfg.semantic_period_s))
+        self.sim = Simulator(_load_world(world), sim_cfg, seed=seed)
+        self.mapper = OccupancyMapper(cfg.occupancy)
+        self.nav_mapper = (OccupancyMapper(cfg.navigation_occupancy)
+                           if cfg.navigation_occupancy is not None else None)
+        params = dict(cfg.extractor_params)
+        if cfg.extractor == "simulated":
+            params.setdefault("seed", seed)
+        self.extractor = EXTRACTORS.create(cfg.extractor, params)
+        self.server = NavigationServer(cfg.navigation)
+        self.explorer = Explorer(make_strategy(method, cfg.strategy_params, seed=seed),
+                                 InProcessNavigationClient(self.server), cfg.explorer)
+        self.T_cam_lidar = invert(self.sim.T_base_cam) @ self.sim.T_base_lidar
+
+        self.grid: OccupancyGrid | None = None  #: the paper's grid (explorer, metrics)
+        self.nav_grid: OccupancyGrid | None = None  #: the grid navigation plans on
+        self.smap = None  #: segue.mapping.SemanticMap, made at the first frame
+        self.last_scan = None
+        self.traj: list[tuple[float, float, float, float]] = []
+        self.curves: dict[str, list[float]] = {
+            k: [] for k in ("time_s", "path_length_m", "coverage", "average_entropy")}
+        self.path_m = 0.0
+        self.prev = self.sim.robot_pose
+        self.next_explorer_s = 0.0
+        self.next_metrics_s = 0.0
+        self.next_semantic_s = 0.0
+        self.termination = ""
+        self.ending_rule = ""
+        self.budget_hit = False
+        self.explorer.start()
+
+    def _tick(self, key: str, t0: float) -> float:
         t1 = time.perf_counter()
-        timings[key] += t1 - t0
+        self.timings[key] += t1 - t0
         return t1
 
-    sim_cfg = cfg.sim
-    if cfg.semantic_period_s > 0 and sim_cfg.camera.rate_hz * cfg.semantic_period_s > 1.0:
-        # frames the semantic mapper would skip are not rendered at all
-        sim_cfg = dataclasses.replace(sim_cfg, camera=dataclasses.replace(
-            sim_cfg.camera, rate_hz=1.0 / cfg.semantic_period_s))
-    sim = Simulator(_load_world(world), sim_cfg, seed=seed)
-    mapper = OccupancyMapper(cfg.occupancy)
-    params = dict(cfg.extractor_params)
-    if cfg.extractor == "simulated":
-        params.setdefault("seed", seed)
-    extractor = EXTRACTORS.create(cfg.extractor, params)
-    server = NavigationServer(cfg.navigation)
-    explorer = Explorer(make_strategy(method, cfg.strategy_params, seed=seed),
-                        InProcessNavigationClient(server), cfg.explorer)
-    T_cam_lidar = invert(sim.T_base_cam) @ sim.T_base_lidar
+    # -- the steps of the loop ------------------------------------------------------------------
+    def sense(self) -> list:
+        """Poll the simulator; LiDAR scans go into the occupancy mapper(s) at once. Returns the
+        camera frames that fell due."""
+        from segue.sim.sensors import LidarMeasurement
 
-    grid: OccupancyGrid | None = None
-    smap: SemanticMap | None = None
-    last_scan = None
-    traj: list[tuple[float, float, float, float]] = []
-    curves: dict[str, list[float]] = {k: [] for k in ("time_s", "path_length_m", "coverage",
-                                                       "average_entropy")}
-    path_m = 0.0
-    prev = sim.robot_pose
-    next_explorer_s = 0.0
-    next_metrics_s = 0.0
-    next_semantic_s = 0.0
-    termination = ""
-    budget_hit = False
-    explorer.start()
-
-    def record_metrics() -> None:
         t0 = time.perf_counter()
+        measurements = self.sim.poll_sensors()
+        t0 = self._tick("sim", t0)
+        frames = []
+        for m in measurements:
+            if isinstance(m, LidarMeasurement):
+                self.mapper.insert_scan(m.scan.points, m.scan.T_map_sensor)
+                if self.nav_mapper is not None:
+                    self.nav_mapper.insert_scan(m.scan.points, m.scan.T_map_sensor)
+                self.last_scan = m.scan
+            else:
+                frames.append(m)
+        if measurements:
+            self.grid = self.mapper.grid()
+            self.nav_grid = self.nav_mapper.grid() if self.nav_mapper is not None else self.grid
+        self._tick("occupancy", t0)
+        return frames
+
+    def fuse(self, frames) -> None:
+        """Extract, project and fuse each camera frame due (``semantic_period_s``)."""
+        from segue.mapping.projection import project_depth, project_points
+        from segue.mapping.semantic_map import SemanticMap
+
+        cfg = self.cfg
+        t0 = time.perf_counter()
+        for frame in frames:
+            if self.grid is None or frame.stamp_s + 1e-9 < self.next_semantic_s:
+                continue
+            self.next_semantic_s = frame.stamp_s + cfg.semantic_period_s
+            pf = self.extractor.extract(frame)
+            t0 = self._tick("perception", t0)
+            if self.smap is None:
+                self.smap = SemanticMap(self.grid.geometry, self.extractor.head, cfg.semantic,
+                                        extractor_name=cfg.extractor)
+            self.smap.align_to(self.grid.geometry)
+            if cfg.projection == "depth":
+                proj = project_depth(frame, pf, cfg.projection_config)
+            elif self.last_scan is not None:
+                proj = project_points(self.last_scan.points, frame.camera, self.T_cam_lidar,
+                                      self.last_scan.T_map_sensor, pf, cfg.projection_config)
+            else:
+                proj = None
+            if proj is not None:
+                self.smap.integrate_projection(proj)
+            t0 = self._tick("semantic", t0)
+
+    def sample_metrics(self) -> None:
+        """A point of the metric curves every ``metrics_period_s`` of simulated time."""
+        if self.sim.time_s + 1e-9 >= self.next_metrics_s:
+            self.record_metrics()
+            self.next_metrics_s += self.cfg.metrics_period_s
+
+    def record_metrics(self) -> None:
+        """Coverage and average entropy now, on the paper's grid (a record at the time of the
+        last one replaces it)."""
+        from segue.mapping.metrics import average_entropy, coverage
+
+        t0 = time.perf_counter()
+        grid, smap, curves = self.grid, self.smap, self.curves
         if grid is not None and smap is not None:
             smap.align_to(grid.geometry)
             cov, ent = float(coverage(smap, grid)), float(average_entropy(smap, grid))
         else:
             cov, ent = 0.0, float(np.log(150.0))
-        if curves["time_s"] and curves["time_s"][-1] >= sim.time_s - 1e-9:
-            for v in curves.values():  # the final record at a sample's time replaces it
+        if curves["time_s"] and curves["time_s"][-1] >= self.sim.time_s - 1e-9:
+            for v in curves.values():
                 v.pop()
-        curves["time_s"].append(sim.time_s)
-        curves["path_length_m"].append(path_m)
+        curves["time_s"].append(self.sim.time_s)
+        curves["path_length_m"].append(self.path_m)
         curves["coverage"].append(cov)
         curves["average_entropy"].append(ent)
-        explorer.set_metrics(coverage=cov, average_entropy=ent)
-        if progress is not None:
-            progress(float(sim.time_s), float(path_m))
-        tick("metrics", t0)
+        self.explorer.set_metrics(coverage=cov, average_entropy=ent)
+        if self.progress is not None:
+            self.progress(float(self.sim.time_s), float(self.path_m))
+        self._tick("metrics", t0)
 
-    while True:
+    def plan(self) -> bool:
+        """Let the explorer see the maps every ``explorer_period_s``; True once it finished."""
+        grid, smap = self.grid, self.smap
+        if grid is None or smap is None or self.sim.time_s + 1e-9 < self.next_explorer_s:
+            return False
         t0 = time.perf_counter()
-        measurements = sim.poll_sensors()
-        t0 = tick("sim", t0)
-        frames = []
-        for m in measurements:
-            if isinstance(m, LidarMeasurement):
-                mapper.insert_scan(m.scan.points, m.scan.T_map_sensor)
-                last_scan = m.scan
-            else:
-                frames.append(m)
-        if measurements:
-            grid = mapper.grid()
-        t0 = tick("occupancy", t0)
-        for frame in frames:
-            if grid is None or frame.stamp_s + 1e-9 < next_semantic_s:
-                continue
-            next_semantic_s = frame.stamp_s + cfg.semantic_period_s
-            pf = extractor.extract(frame)
-            t0 = tick("perception", t0)
-            if smap is None:
-                smap = SemanticMap(grid.geometry, extractor.head, cfg.semantic,
-                                   extractor_name=cfg.extractor)
-            smap.align_to(grid.geometry)
-            if cfg.projection == "depth":
-                proj = project_depth(frame, pf, cfg.projection_config)
-            elif last_scan is not None:
-                proj = project_points(last_scan.points, frame.camera, T_cam_lidar,
-                                      last_scan.T_map_sensor, pf, cfg.projection_config)
-            else:
-                proj = None
-            if proj is not None:
-                smap.integrate_projection(proj)
-            t0 = tick("semantic", t0)
+        smap.align_to(grid.geometry)
+        obs = ExplorationInput(grid, smap.score_grid(), smap.converged_mask(),
+                               smap.feature_mask(), self.sim.robot_pose, self.sim.time_s)
+        self.explorer.step(obs)
+        self.next_explorer_s += self.cfg.explorer_period_s
+        self._tick("explorer", t0)
+        if self.explorer.finished:
+            self.termination = self.explorer.reason
+            self.ending_rule = self.explorer.ending_rule
+            return True
+        return False
 
-        if sim.time_s + 1e-9 >= next_metrics_s:
-            record_metrics()
-            next_metrics_s += cfg.metrics_period_s
-            t0 = time.perf_counter()
-        if grid is not None and smap is not None and sim.time_s + 1e-9 >= next_explorer_s:
-            smap.align_to(grid.geometry)
-            obs = ExplorationInput(grid, smap.score_grid(), smap.converged_mask(),
-                                   smap.feature_mask(), sim.robot_pose, sim.time_s)
-            explorer.step(obs)
-            next_explorer_s += cfg.explorer_period_s
-            t0 = tick("explorer", t0)
-            if explorer.finished:
-                termination = explorer.reason
-                break
-        if sim.time_s >= cfg.max_sim_time_s - 1e-9:
-            termination = f"simulated time budget of {cfg.max_sim_time_s:g} s reached"
-            budget_hit = True
-            break
-        if path_m >= cfg.max_path_length_m:
-            termination = f"path length budget of {cfg.max_path_length_m:g} m reached"
-            budget_hit = True
-            break
+    def budget_spent(self) -> bool:
+        """True (and the episode's ending rule is ``budget``) once a budget has run out."""
+        cfg = self.cfg
+        if self.sim.time_s >= cfg.max_sim_time_s - 1e-9:
+            self.termination = f"simulated time budget of {cfg.max_sim_time_s:g} s reached"
+        elif self.path_m >= cfg.max_path_length_m:
+            self.termination = f"path length budget of {cfg.max_path_length_m:g} m reached"
+        else:
+            return False
+        self.budget_hit = True
+        self.ending_rule = "budget"
+        return True
 
-        v, w = server.step(cfg.control_dt_s, sim.robot_pose, grid) if grid is not None else (0, 0)
-        t0 = tick("navigation", t0)
+    def drive(self) -> None:
+        """One control step: the navigation server's command, the simulator's physics, the
+        trajectory and path length."""
+        t0 = time.perf_counter()
+        sim = self.sim
+        v, w = ((self.server.step(self.cfg.control_dt_s, sim.robot_pose, self.nav_grid))
+                if self.nav_grid is not None else (0, 0))
+        t0 = self._tick("navigation", t0)
         sim.set_cmd_vel(v, w)
-        sim.step(cfg.control_dt_s)
-        tick("sim", t0)
+        sim.step(self.cfg.control_dt_s)
+        self._tick("sim", t0)
         pose = sim.robot_pose
-        path_m += float(np.hypot(pose[0] - prev[0], pose[1] - prev[1]))
-        prev = pose
-        traj.append((sim.time_s, *pose))
+        self.path_m += float(np.hypot(pose[0] - self.prev[0], pose[1] - self.prev[1]))
+        self.prev = pose
+        self.traj.append((sim.time_s, *pose))
 
-    state = explorer.state.value
-    if budget_hit:
-        explorer.stop(termination)
-    record_metrics()
-    t = explorer.tracker
-    timings["total"] = time.perf_counter() - wall0
-    return EpisodeResult(
-        method=method,
-        seed=seed,
-        termination=termination,
-        explorer_state=state,
-        terminated_by_explorer=not budget_hit,
-        sim_time_s=sim.time_s,
-        path_length_m=path_m,
-        trajectory=np.asarray(traj, dtype=np.float64).reshape(-1, 4),
-        occupancy=grid if grid is not None else OccupancyGrid.unknown(_empty_geometry()),
-        semantic_map=smap,
-        curves={k: np.asarray(v, dtype=np.float64) for k, v in curves.items()},
-        history=list(explorer.history),
-        goals_sent=t.goals_sent,
-        goals_reached=t.goals_reached,
-        goals_failed=t.goals_failed,
-        planning_times_s=np.asarray(explorer.planning_times_s),
-        timings_s=timings,
-    )
+    def result(self) -> EpisodeResult:
+        """Close the episode: the final metrics and everything it recorded."""
+        explorer = self.explorer
+        state = explorer.state.value
+        if self.budget_hit:
+            explorer.stop(self.termination, rule="budget")
+        self.record_metrics()
+        t = explorer.tracker
+        self.timings["total"] = time.perf_counter() - self.wall0
+        return EpisodeResult(
+            method=self.method,
+            seed=self.seed,
+            termination=self.termination,
+            explorer_state=state,
+            terminated_by_explorer=not self.budget_hit,
+            sim_time_s=self.sim.time_s,
+            path_length_m=self.path_m,
+            trajectory=np.asarray(self.traj, dtype=np.float64).reshape(-1, 4),
+            occupancy=(self.grid if self.grid is not None
+                       else OccupancyGrid.unknown(_empty_geometry())),
+            semantic_map=self.smap,
+            curves={k: np.asarray(v, dtype=np.float64) for k, v in self.curves.items()},
+            history=list(explorer.history),
+            goals_sent=t.goals_sent,
+            goals_reached=t.goals_reached,
+            goals_failed=t.goals_failed,
+            planning_times_s=np.asarray(explorer.planning_times_s),
+            timings_s=self.timings,
+            ending_rule=self.ending_rule,
+        )
 
 
 def _empty_geometry():
@@ -380,10 +460,62 @@ def episode_summary(world: str, r: EpisodeResult, wall_s: float) -> dict[str, An
         "terminated_by_explorer": r.terminated_by_explorer, "explorer_state": r.explorer_state,
         "sim_time_s": r.sim_time_s, "path_length_m": r.path_length_m,
         "coverage": r.final_coverage, "average_entropy": r.final_average_entropy,
+        "feature_cell_entropy": feature_cell_entropy(r.final_coverage, r.final_average_entropy),
+        "ending_rule": r.ending_rule,
         "goals": [r.goals_sent, r.goals_reached, r.goals_failed],
         "planning_ms_median": float(np.median(pt)), "planning_ms_max": float(pt.max()),
         "wall_s": wall_s, "timings_s": {k: round(v, 2) for k, v in r.timings_s.items()},
     }
+
+
+def feature_cell_entropy(coverage: float, average_entropy: float,
+                         num_classes: int = 150) -> float:
+    """h, the mean entropy of the cells that hold a feature [nats], from the two metrics: the
+    average entropy E counts a known cell without a feature at ln M, so
+    E = (1 - C) ln M + C h and h = (E - (1 - C) ln M) / C (NaN at C = 0)."""
+    if not coverage > 0:
+        return float("nan")
+    return float((average_entropy - (1.0 - coverage) * np.log(num_classes)) / coverage)
+
+
+def effective_config(cfg: EpisodeConfig, method: str) -> dict[str, Any]:
+    """The settings that decide an episode, as a flat JSON-friendly dict: what the
+    one-configuration test compares between ``segue.episode`` and the ROS launch."""
+    strategy = make_strategy(method, cfg.strategy_params)
+    sc = getattr(strategy, "config", None)
+    occ = cfg.occupancy
+    out: dict[str, Any] = {
+        "method": method,
+        "projection": cfg.projection,
+        "camera/width": cfg.sim.camera.width,
+        "camera/height": cfg.sim.camera.height,
+        "camera/hfov_deg": cfg.sim.camera.hfov_deg,
+        "camera/rate_hz": cfg.sim.camera.rate_hz,
+        "lidar/max_range_m": cfg.sim.lidar.max_range_m,
+        "occupancy/max_range_m": occ.max_range_m,
+        "occupancy/clear_rays_above_band": occ.clear_rays_above_band,
+        "occupancy/clear_max_z_m": occ.clear_max_z_m,
+        "occupancy/obstacle_min_z_m": occ.obstacle_min_z_m,
+        "occupancy/obstacle_max_z_m": occ.obstacle_max_z_m,
+        "occupancy/resolution_m": occ.resolution_m,
+        "navigation/robot_radius_m": cfg.navigation.planner.robot_radius_m,
+        "navigation/lookahead_m": cfg.navigation.lookahead_m,
+    }
+    if sc is not None and hasattr(sc, "view"):
+        out.update({
+            "view/hfov_rad": sc.view.hfov_rad,
+            "view/max_range_m": sc.view.max_range_m,
+            "view/min_range_m": sc.view.min_range_m,
+            "view/unknown_is_transparent": sc.view.unknown_is_transparent,
+            "view/seal_wall_gaps": sc.view.seal_wall_gaps,
+            "tau": sc.tau,
+            "min_visible_cells": sc.min_visible_cells,
+            "unobservable_after_visits": sc.unobservable_after_visits,
+            "uniform/num_samples": sc.uniform.num_samples,
+            "importance/iterations": sc.importance.iterations,
+            "importance/samples_per_iteration": sc.importance.samples_per_iteration,
+        })
+    return out
 
 
 def _episode_job(args) -> dict[str, Any]:
@@ -396,6 +528,8 @@ def _episode_job(args) -> dict[str, Any]:
 def ended_how(d: Mapping[str, Any]) -> str:
     """A short termination class for tables: done (the strategy's own stop), failed (the
     explorer gave up), budget (a budget ran out)."""
+    if d.get("ending_rule"):
+        return str(d["ending_rule"])
     if not d["terminated_by_explorer"]:
         return "budget"
     return "failed" if d["explorer_state"] == "failed" else "done"
@@ -407,8 +541,9 @@ def summary_table(rows: list[Mapping[str, Any]]) -> str:
         a = np.asarray(values, dtype=np.float64)
         return f"{a.mean():{fmt}} +- {a.std():{fmt}}" if len(a) > 1 else f"{a.mean():{fmt}}"
 
-    out = ["| world | method | seeds | coverage | average entropy [nats] | path [m] | sim time [s] "
-           "| wall [s] | ended |", "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
+    out = ["| world | method | seeds | coverage | average entropy [nats] | h [nats] | path [m] "
+           "| sim time [s] | wall [s] | ended |",
+           "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | --- |"]
     keys = []
     for d in rows:
         k = (d["world"], d["method"])
@@ -422,6 +557,7 @@ def summary_table(rows: list[Mapping[str, Any]]) -> str:
         out.append(
             f"| {world} | {method} | {len(g)} | {ms([d['coverage'] for d in g], '.3f')} | "
             f"{ms([d['average_entropy'] for d in g], '.2f')} | "
+            f"{ms([d.get('feature_cell_entropy', float('nan')) for d in g], '.2f')} | "
             f"{ms([d['path_length_m'] for d in g], '.0f')} | "
             f"{ms([d['sim_time_s'] for d in g], '.0f')} | {ms([d['wall_s'] for d in g], '.0f')} | "
             + ", ".join(f"{v} {k}" for k, v in sorted(ended.items())) + " |")
@@ -446,16 +582,33 @@ def main(argv=None) -> int:
                     help="seeds (one episode per world, method and seed)")
     ap.add_argument("--max-sim-time", type=float, default=EpisodeConfig.max_sim_time_s)
     ap.add_argument("--projection", default=EpisodeConfig.projection, choices=PROJECTIONS)
+    ap.add_argument("--gates", action="store_true",
+                    help="SeGuE / No Score with the package's termination gates (the visible-"
+                         "cells gate and the unobservable guard) on top of the paper's tau")
+    ap.add_argument("--low-beam-navigation", action="store_true",
+                    help="navigation plans on a second grid with low-beam clearing (the metrics "
+                         "stay on the paper's grid)")
     ap.add_argument("--jobs", type=int, default=1, help="episodes run at the same time")
     ap.add_argument("--out", help="append each episode's summary (JSON lines) to this file")
     args = ap.parse_args(argv)
     methods = list(METHODS) if args.method == ["all"] else args.method
     for w in args.world:
         resolve_world(w)  # fail early on a missing world
-    cfg = EpisodeConfig(max_sim_time_s=args.max_sim_time, projection=args.projection)
-    jobs = [(w, m, s, cfg) for w in args.world for m in methods for s in args.seeds]
+    from segue.exploration.segue_strategy import GATED_SEGUE
+
+    base = EpisodeConfig(max_sim_time_s=args.max_sim_time, projection=args.projection,
+                         navigation_occupancy=(low_beam_occupancy_config()
+                                               if args.low_beam_navigation else None))
+
+    def config_for(method: str) -> EpisodeConfig:
+        if args.gates and method.split("-")[0] in ("segue", "noscore"):
+            return dataclasses.replace(base, strategy_params=dict(GATED_SEGUE))
+        return base
+
+    jobs = [(w, m, s, config_for(m)) for w in args.world for m in methods for s in args.seeds]
     print("world | method | seed | ended because | sim time s | path m | coverage | "
-          "average entropy nats | goals sent/reached/failed | planning ms median/max | wall s",
+          "average entropy nats | h nats | rule | goals sent/reached/failed | "
+          "planning ms median/max | wall s",
           flush=True)
     rows = []
 
@@ -463,7 +616,8 @@ def main(argv=None) -> int:
         rows.append(d)
         print(f"{d['world']} | {d['method']} | {d['seed']} | {d['termination']} | "
               f"{d['sim_time_s']:.0f} | {d['path_length_m']:.1f} | {d['coverage']:.3f} | "
-              f"{d['average_entropy']:.2f} | {'/'.join(str(v) for v in d['goals'])} | "
+              f"{d['average_entropy']:.2f} | {d['feature_cell_entropy']:.2f} | "
+              f"{d['ending_rule']} | {'/'.join(str(v) for v in d['goals'])} | "
               f"{d['planning_ms_median']:.1f}/{d['planning_ms_max']:.1f} | {d['wall_s']:.0f}",
               flush=True)
         if args.out:

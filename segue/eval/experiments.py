@@ -1,8 +1,7 @@
 """The paper's experiments as data: worlds, method configurations, tables and episode specs.
 
-* **Table I**: every method (frontier, RRG-NBV, No Score US/IS, SeGuE US/IS) with its default
-  parameters (US: ``UniformSamplerConfig().num_samples`` poses, IS:
-  ``ImportanceSamplerConfig()``'s iterations x samples).
+* **Table I**: every method (frontier, RRG-NBV, No Score US/IS, SeGuE US/IS) with the paper's
+  sampler settings (US: ``TABLE_I_US_SAMPLES`` = 200 poses, IS: ``TABLE_I_IS`` = 2 x 50).
 * **Table II**: the uniform-sampling sweep, 10, 50, 100, 200, 500, 1000 samples (SeGuE US, and
   No Score US on request).
 * **Table III**: the importance-sampling sweep, iterations x samples 2x50, 5x20, 10x10, 10x20,
@@ -10,7 +9,7 @@
 
 A table row is a :class:`Config` (method + explicit strategy parameters); an episode is a config
 in a world from a start pose with a seed (:class:`EpisodeSpec`). Configs that two tables share
-(Table I's SeGuE US is Table II's default sample count) are run once: episodes are identified by
+(Table I's SeGuE US is Table II's 200-sample row) are run once: episodes are identified by
 :attr:`EpisodeSpec.key`, which names the world, method, parameters, seed and start pose.
 
 Worlds by name: ``embedded`` (the package's apartment), ``small_house`` and ``bookstore`` (from
@@ -143,9 +142,24 @@ class Table:
     rows: tuple[TableRow, ...]
 
 
+#: Table I's sampler settings, the paper's: its Table I rows equal the 200-sample row of its
+#: Table II and the 2 x 50 row of its Table III
+TABLE_I_US_SAMPLES = 200
+TABLE_I_IS = (2, 50)  #: iterations, samples per iteration
+
+
+def table_i_config(method: str) -> Config:
+    """A method as Table I runs it: US with 200 samples, IS with 2 x 50, others as they are."""
+    if method.endswith("-us"):
+        return uniform_config(method, TABLE_I_US_SAMPLES)
+    if method.endswith("-is"):
+        return importance_config(method, *TABLE_I_IS)
+    return Config(method)
+
+
 def table_i(methods: Sequence[str] = METHODS) -> Table:
-    rows = tuple(TableRow(m, DISPLAY_NAMES.get(m, m), default_config(m)) for m in methods)
-    return Table("I", "Exploration methods (each with its default parameters)", rows)
+    rows = tuple(TableRow(m, DISPLAY_NAMES.get(m, m), table_i_config(m)) for m in methods)
+    return Table("I", "Exploration methods (US 200 samples, IS 2 x 50, as the paper)", rows)
 
 
 def table_ii(methods: Sequence[str] = ("segue-us",), sweep: Sequence[int] = US_SWEEP) -> Table:

@@ -106,6 +106,8 @@ class Explorer:
         self.start_pose: Pose2D | None = None
         self.path_length_m = 0.0
         self.done_reason = ""
+        #: which of ``types.ENDING_RULES`` ended the exploration ("" while it runs)
+        self.ending_rule = ""
         self._last_pose: tuple[float, float, float] | None = None
         self._last_reconsider_s = -np.inf
         self._last_record_s = -np.inf
@@ -119,13 +121,15 @@ class Explorer:
         if self.state == ExplorerState.IDLE:
             self._transition(ExplorerState.WAITING, "started; waiting for the move_base server")
 
-    def stop(self, reason: str = "stopped on request") -> None:
-        """Cancel any goal and finish (``done``)."""
+    def stop(self, reason: str = "stopped on request", rule: str = "stopped") -> None:
+        """Cancel any goal and finish (``done``); ``rule`` is the ending rule recorded
+        (``stopped``, or ``budget`` for a budget that ran out)."""
         if self.state.finished:
             return
         self.tracker.cancel()
         self.goal = None
         self.done_reason = reason
+        self.ending_rule = rule
         self._transition(ExplorerState.DONE, reason)
 
     def pause(self) -> None:
@@ -195,6 +199,7 @@ class Explorer:
             self.tracker.cancel()
             self.goal = None
             self.done_reason = result.reason
+            self.ending_rule = result.rule
             self._record("plan", result.reason, planning_time_s=dt)
             if self.config.return_to_start:
                 self._send_home(f"{result.reason}; driving back to the start pose")
@@ -222,6 +227,7 @@ class Explorer:
             self.goal = None
             if self.tracker.gave_up:
                 n = self.tracker.consecutive_failures
+                self.ending_rule = "navigation_failures"
                 self._transition(ExplorerState.FAILED,
                                  f"{n} consecutive navigation failures (last: {why})")
                 return

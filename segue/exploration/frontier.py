@@ -144,12 +144,13 @@ class FrontierStrategy(StrategyBase):
         self.last_frontiers = frontiers
         info = {"n_frontiers": len(frontiers)}
         if not frontiers:
-            return Done("no frontiers left", info)
+            return Done("no frontiers left", info, rule="no_frontier")
         centroids = np.array([f.centroid for f in frontiers])
         blocked = obs.blacklist.contains(centroids)
         free_idx = np.nonzero(~blocked)[0]
         if len(free_idx) == 0:
-            return Done(f"all {len(frontiers)} frontiers are blacklisted", info)
+            return Done(f"all {len(frontiers)} frontiers are blacklisted", info,
+                        rule="no_frontier")
         f = frontiers[int(free_idx[0])]
         x, y = f.centroid
         yaw = 0.0

@@ -248,7 +248,7 @@ class RrgNbvStrategy(StrategyBase):
         robot_xy = np.asarray(obs.robot_pose[:2], dtype=np.float64)
         reach = compute_reachable(obs.occupancy, obs.robot_pose[:2], c.reachability)
         if reach.empty:
-            return Done("no reachable space around the robot")
+            return Done("no reachable space around the robot", rule="no_reachable_pose")
         self._prune(reach)
         root = self._ensure_robot_node(robot_xy, reach)
         self._grow(c.samples_per_step, c.local_samples_per_step, robot_xy, reach)
@@ -260,7 +260,8 @@ class RrgNbvStrategy(StrategyBase):
         info = {"n_nodes": self.n_nodes,
                 "n_active": int((self.alive & ~self.explored).sum())}
         if goal is None:
-            return Done("no graph node with gain above min_view_score is left", info)
+            return Done("no graph node with gain above min_view_score is left", info,
+                        rule="no_gain")
         goal.info.update(info)
         return goal
 

@@ -39,7 +39,9 @@ ScoreFn = Callable[[np.ndarray], np.ndarray]
 class UniformSamplerConfig:
     """Uniform sampling (US)."""
 
-    num_samples: int = 1000  #: reachable poses to score per planning step
+    #: reachable poses to score per planning step (the paper's Table I: 200, the row of its
+    #: Table II that its Table I repeats)
+    num_samples: int = 200
     max_draws_per_sample: float = 50.0  #: budget: at most this many draws per requested pose
 
     def __post_init__(self) -> None:

@@ -22,6 +22,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from segue.camera import ZED2I
 from segue.config import check
 from segue.exploration.types import ExplorationInput
 from segue.grid import OccupancyGrid
@@ -35,7 +36,8 @@ MAX_POSE_SCORE = 1.0
 class ViewSettings:
     """The view model of pose scoring (mirrors ``segue.core.ViewMaskConfig``)."""
 
-    hfov_rad: float = float(np.deg2rad(110.0))  #: horizontal field of view (ZED 2i: ~110 deg)
+    #: horizontal field of view: the camera's (``segue.camera.ZED2I``, 102.4 deg)
+    hfov_rad: float = ZED2I.hfov_rad
     min_range_m: float = 0.0  #: cells nearer than this are not seen [m]
     max_range_m: float = 5.0  #: cells farther than this are not seen [m]
     #: rays pass through unknown cells (True), or stop at the first one and see it (False, the
@@ -196,6 +198,9 @@ class PoseEvaluator:
         self.maps = maps
         self.min_visible_cells = int(min_visible_cells)
         self.n_scored = 0
+        #: the best score of any pose scored so far, ignoring ``min_visible_cells`` (0 before the
+        #: first): tells the ``gate`` ending rule from ``tau``
+        self.max_ungated = 0.0
 
     def __call__(self, poses: np.ndarray) -> np.ndarray:
         """Scores (K,) float64 of poses (K, 3)."""
@@ -206,7 +211,9 @@ class PoseEvaluator:
         mean = np.asarray(r.mean, dtype=np.float64)
         count = np.asarray(r.count)
         self.n_scored += len(poses)
-        return np.where((count >= self.min_visible_cells) & np.isfinite(mean), mean, 0.0)
+        ungated = np.where((count >= 1) & np.isfinite(mean), mean, 0.0)
+        self.max_ungated = max(self.max_ungated, float(ungated.max()))
+        return np.where(count >= self.min_visible_cells, ungated, 0.0)
 
     def totals(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(total score, visible count) of poses (K, 3), without the minimum-count guard."""

@@ -89,11 +89,18 @@ class SegueConfig:
 
     sampler: str = "uniform"  #: "uniform" (US) or "importance" (IS)
     score: str = "semantic"  #: score source: "semantic" (SeGuE) or "noscore" (No Score)
-    tau: float = 0.05  #: stop when no pose reaches tau * max possible score
-    min_visible_cells: int = 50  #: poses seeing fewer non-converged cells score 0
+    tau: float = 0.05  #: stop when no pose reaches tau * max possible score (the paper's 5 %)
+    #: the visible-cells gate: poses seeing fewer non-converged cells score 0. 1 = off (the
+    #: paper's configuration: any pose that sees a scored cell has its mean score); 50 is the
+    #: package's named option (``GATED_SEGUE``), which stops SeGuE before it chases pockets of a
+    #: few cells (the ending rule is then ``gate``, not ``tau``)
+    min_visible_cells: int = 1
     drop_goal_below_tau: bool = False  #: re-score the goal while driving; drop it below tau
-    #: scored cells that this many reached goals had in view without updating them are done
-    unobservable_after_visits: int = 2
+    #: the unobservable guard: scored cells that this many reached goals had in view without
+    #: updating them are treated as converged. 0 = off (the paper's configuration); 2 is the
+    #: named option (``GATED_SEGUE``) that keeps pockets the camera never maps from drawing the
+    #: robot back
+    unobservable_after_visits: int = 0
     scorer_threads: int = 1  #: OpenMP threads of the C++ pose scorer (0 = all cores)
     #: while driving, replan when no reachable cell is left within this distance of the goal
     #: (the map grew an obstacle around it); negative: never
@@ -113,6 +120,12 @@ class SegueConfig:
         check(self.min_visible_cells >= 1, "min_visible_cells must be >= 1")
         check(self.unobservable_after_visits >= 0, "unobservable_after_visits must be >= 0")
         check(self.scorer_threads >= 0, "scorer_threads must be >= 0")
+
+
+#: The package's own termination gates on top of the paper's tau rule, as strategy parameters
+#: (``segue.episode --gates`` / ``make_strategy(name, GATED_SEGUE)``): the visible-cells gate and
+#: the unobservable guard. Without them an episode can only end on tau (or a budget).
+GATED_SEGUE = {"min_visible_cells": 50, "unobservable_after_visits": 2}
 
 
 class SegueStrategy(StrategyBase):
@@ -191,7 +204,7 @@ class SegueStrategy(StrategyBase):
         if reach.empty:
             info["t_total_s"] = time.perf_counter() - t0
             return Done("no reachable pose: no free cell with enough clearance is connected to "
-                        "the robot", info)
+                        "the robot", info, rule="no_reachable_pose")
         evaluate = self._evaluator(obs)
         if cfg.sampler == "uniform":
             s = sample_uniform(reach, cfg.uniform.num_samples, self.rng,
@@ -200,7 +213,8 @@ class SegueStrategy(StrategyBase):
                         exhausted=s.exhausted)
             if len(s.poses) == 0:
                 info["t_total_s"] = time.perf_counter() - t0
-                return Done(f"no reachable pose found in {s.n_drawn} draws", info)
+                return Done(f"no reachable pose found in {s.n_drawn} draws", info,
+                            rule="no_reachable_pose")
             scores = evaluate(s.poses)
             k = int(np.argmax(scores))
             best_pose, best_score, max_score = s.poses[k], float(scores[k]), float(scores[k])
@@ -211,26 +225,39 @@ class SegueStrategy(StrategyBase):
                         component_scores=r.component_scores.tolist())
             if r.best_pose is None:
                 info["t_total_s"] = time.perf_counter() - t0
-                return Done(f"no reachable pose found in {r.n_drawn} draws", info)
+                return Done(f"no reachable pose found in {r.n_drawn} draws", info,
+                            rule="no_reachable_pose")
             best_pose, best_score, max_score = r.best_pose, r.best_score, r.max_score
         info["n_scored"] = evaluate.n_scored
         if cfg.unobservable_after_visits > 0 and self.visits.geometry is not None:
             info["n_unobservable"] = int(
                 self.visits.at_least(obs.occupancy.geometry, cfg.unobservable_after_visits).sum())
         info["max_score"] = max_score
+        info["max_ungated_score"] = evaluate.max_ungated
         if info.get("exhausted"):
             info["status"] = (f"sampling budget exhausted: {info['n_sampled']} reachable poses in "
                               f"{info['n_drawn']} draws")
         info["t_total_s"] = time.perf_counter() - t0
         if max_score < self.threshold:
-            return Done(f"no sampled pose reaches tau * max score ({max_score:.4f} < "
-                        f"{self.threshold:.4f})", info)
+            return self._below_tau(max_score, evaluate.max_ungated, info)
         pose = Pose2D(float(best_pose[0]), float(best_pose[1]), float(best_pose[2]))
         if cfg.unobservable_after_visits > 0:
             # the scores when the goal was chosen (a copy: the semantic map updates in place)
             self._goal_snapshot = (pose, obs.occupancy.geometry,
                                    np.array(evaluate.maps.score_grid))
         return Goal(pose, best_score, info)
+
+    def _below_tau(self, max_score: float, max_ungated: float, info: dict) -> Done:
+        """Done by ``tau`` when no scored pose reaches tau * max score even without the
+        visible-cells gate, else by ``gate`` (a pose reached it on fewer cells than the gate
+        asks). A score of exactly tau * max score is not below it: exploration goes on."""
+        if max_ungated >= self.threshold and self.config.min_visible_cells > 1:
+            return Done(f"visible-cells gate: the best pose reaching tau ({max_ungated:.4f}) "
+                        f"sees fewer than {self.config.min_visible_cells} scored cells; the "
+                        f"best gated score is {max_score:.4f} < {self.threshold:.4f}", info,
+                        rule="gate")
+        return Done(f"no sampled pose reaches tau * max score ({max_score:.4f} < "
+                    f"{self.threshold:.4f})", info, rule="tau")
 
     def goal_score(self, obs: ExplorationInput, goal: Goal) -> float:
         """The goal pose's score on the current maps."""

@@ -91,12 +91,34 @@ class Goal:
     info: dict[str, Any] = field(default_factory=dict, compare=False)
 
 
+#: Which rule ended an exploration (``Done.rule``, ``Explorer.ending_rule``,
+#: ``EpisodeResult.ending_rule``):
+#:
+#: * ``tau``: no sampled pose scores tau * the maximum score (the paper's rule; SeGuE, No Score),
+#: * ``gate``: some pose would reach tau, but only by seeing fewer cells than the
+#:   ``min_visible_cells`` gate asks (a named option, off in the paper configuration),
+#: * ``no_reachable_pose``: no free, reachable pose is left to sample or score,
+#: * ``no_frontier``: frontier exploration has no (usable) frontier left,
+#: * ``no_gain``: RRG-NBV has no graph node with enough gain left,
+#: * ``navigation_failures``: the explorer gave up after consecutive navigation failures,
+#: * ``budget``: the episode's simulated-time or path-length budget ran out,
+#: * ``stopped``: stopped from outside (a ROS ``~stop`` call, a duration limit).
+ENDING_RULES = ("tau", "gate", "no_reachable_pose", "no_frontier", "no_gain",
+                "navigation_failures", "budget", "stopped")
+
+
 @dataclass(frozen=True)
 class Done:
-    """The strategy has nothing left to explore (or cannot go on), and why."""
+    """The strategy has nothing left to explore (or cannot go on), why, and by which of
+    :data:`ENDING_RULES`."""
 
     reason: str
     info: dict[str, Any] = field(default_factory=dict, compare=False)
+    rule: str = "tau"
+
+    def __post_init__(self) -> None:
+        if self.rule not in ENDING_RULES:
+            raise ValueError(f"Done.rule must be one of {ENDING_RULES}, not {self.rule!r}")
 
 
 class Strategy(Protocol):

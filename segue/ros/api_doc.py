@@ -95,11 +95,13 @@ def _fmt(v) -> str:
     return f"`{v}`"
 
 
-def rows(cls: type, prefix: str = "") -> list[tuple[str, str, str, str, str]]:
-    """(name, type, default, unit, meaning) of every parameter of ``cls``, nested flattened."""
+def rows(cls: type, prefix: str = "", default=None) -> list[tuple[str, str, str, str, str]]:
+    """(name, type, default, unit, meaning) of every parameter of ``cls``, nested flattened.
+    The defaults are those in effect: a nested config's values are read from its parent's
+    default (a default_factory may differ from the nested class's own defaults)."""
     hints = typing.get_type_hints(cls)
     comments = field_comments(cls)
-    default = cls()
+    default = cls() if default is None else default
     out = []
     for f in dataclasses.fields(cls):
         if not f.init:
@@ -108,7 +110,7 @@ def rows(cls: type, prefix: str = "") -> list[tuple[str, str, str, str, str]]:
         name = f"{prefix}{f.name}"
         value = getattr(default, f.name)
         if dataclasses.is_dataclass(hint):
-            out += rows(hint, name + "/")
+            out += rows(hint, name + "/", value)
             continue
         out.append((name, _type_name(hint), _fmt(value), unit_of(f.name),
                     comments.get(f.name, "")))

@@ -191,7 +191,11 @@ class RecordingScorer:
 
 class ServiceScorer:
     """Pose scores from the pose_scorer nodelet's ``score_poses`` (segue/ScorePoses); view masks
-    in process. The nodelet scores its own latest grids (the grids passed here are ignored)."""
+    in process. The nodelet scores its own latest grids. Cells that the strategy treats as
+    converged on top of the semantic mapper's converged mask (``base_converged``, set by the
+    node for each observation: the unobservable guard's cells) are taken out of the service's
+    answer here, from the in-process view mask of each pose, so that the guard holds with
+    ``scorer: service`` as with ``core``."""
 
     def __init__(self, service: str, view) -> None:
         from segue.core import ViewMaskConfig
@@ -200,9 +204,11 @@ class ServiceScorer:
         self.view_config = ViewMaskConfig(hfov_rad=view.hfov_rad, min_range_m=view.min_range_m,
                                           max_range_m=view.max_range_m,
                                           unknown_is_transparent=view.unknown_is_transparent)
+        self.seal = bool(getattr(view, "seal_wall_gaps", True))
         self.service = service
         self._proxy = rospy.ServiceProxy(service, ScorePoses)
         self.calls = 0
+        self.base_converged: np.ndarray | None = None  #: the semantic mapper's converged mask
 
     def score(self, occupancy, score_grid, converged, poses):
         from geometry_msgs.msg import Pose2D as Pose2DMsg
@@ -212,9 +218,35 @@ class ServiceScorer:
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         res = self._proxy([Pose2DMsg(float(x), float(y), float(t)) for x, y, t in poses])
         self.calls += 1
-        return ScoreResult(np.asarray(res.scores, np.float32),
-                           np.asarray(res.visible_counts, np.int32),
-                           np.asarray(res.score_sums, np.float32))
+        mean = np.asarray(res.scores, np.float64)
+        count = np.asarray(res.visible_counts, np.int64)
+        total = np.asarray(res.score_sums, np.float64)
+        extra = self._extra_converged(converged)
+        if extra is not None:
+            grid = occupancy
+            if self.seal:
+                from segue.exploration.scores import seal_wall_gaps
+
+                grid = seal_wall_gaps(occupancy)
+            sg = np.asarray(score_grid, np.float64)
+            for k, pose in enumerate(poses):
+                cut = self.view_mask(grid, pose, sealed=True) & extra
+                n = int(cut.sum())
+                if n:
+                    count[k] -= n
+                    total[k] -= float(sg[cut].sum())
+            with np.errstate(invalid="ignore", divide="ignore"):
+                mean = np.where(count > 0, total / np.maximum(count, 1), 0.0)
+        return ScoreResult(mean.astype(np.float32), count.astype(np.int32),
+                           total.astype(np.float32))
+
+    def _extra_converged(self, converged) -> np.ndarray | None:
+        """Cells converged for the strategy but not for the semantic mapper, or None."""
+        base = self.base_converged
+        if converged is None or base is None or np.shape(base) != np.shape(converged):
+            return None
+        extra = (np.asarray(converged) != 0) & (np.asarray(base) == 0)
+        return extra if extra.any() else None
 
     def score_headings(self, occupancy, score_grid, converged, positions, yaws):
         from segue.core import ScoreResult
@@ -226,9 +258,15 @@ class ServiceScorer:
         shape = (len(p), len(y))
         return ScoreResult(r.mean.reshape(shape), r.count.reshape(shape), r.total.reshape(shape))
 
-    def view_mask(self, occupancy, pose):
+    def view_mask(self, occupancy, pose, sealed: bool = False):
+        """The cells visible from ``pose`` on ``occupancy`` (sealed like the nodelet's grid
+        unless ``sealed`` says it already is)."""
         from segue.core import view_mask
 
+        if self.seal and not sealed:
+            from segue.exploration.scores import seal_wall_gaps
+
+            occupancy = seal_wall_gaps(occupancy)
         return np.asarray(view_mask(occupancy, tuple(float(v) for v in pose), self.view_config),
                           dtype=bool)
 
@@ -251,10 +289,13 @@ class ExplorerNode:
         self.config = c = config
         self._lock = threading.RLock()
         self.recorder: RecordingScorer | None = None
+        self.service_scorer: ServiceScorer | None = None
 
         def factory(view, min_visible_cells, num_threads):
-            inner = (ServiceScorer(c.score_poses_service, view) if c.scorer == "service"
-                     else core_scorer_factory(view, min_visible_cells, num_threads))
+            if c.scorer == "service":
+                inner = self.service_scorer = ServiceScorer(c.score_poses_service, view)
+            else:
+                inner = core_scorer_factory(view, min_visible_cells, num_threads)
             self.recorder = RecordingScorer(inner, min_visible_cells)
             return self.recorder
 
@@ -346,6 +387,8 @@ class ExplorerNode:
             grids = SemanticGrids(g, np.ones(g.shape, np.float32), np.zeros(g.shape, np.uint8),
                                   np.zeros(g.shape, bool))
         now = rospy.Time.now().to_sec()
+        if self.service_scorer is not None:
+            self.service_scorer.base_converged = grids.converged
         return ExplorationInput(occ, grids.score, grids.converged, grids.has_feature, pose,
                                 now), ""
 
@@ -379,7 +422,7 @@ class ExplorerNode:
                                           self.metrics.average_entropy_nats))
         if (c.max_duration_s > 0 and self.start_time_s is not None
                 and obs.time_s - self.start_time_s >= c.max_duration_s):
-            self.explorer.stop(f"time limit of {c.max_duration_s:g} s reached")
+            self.explorer.stop(f"time limit of {c.max_duration_s:g} s reached", rule="budget")
         else:
             if self.recorder is not None:
                 self.recorder.clear()
@@ -501,7 +544,7 @@ class ExplorerNode:
         m = self.metrics
         return {
             "method": self.config.method, "seed": self.config.seed, "scorer": self.config.scorer,
-            "state": e.state.value, "reason": e.reason,
+            "state": e.state.value, "reason": e.reason, "ending_rule": e.ending_rule,
             "goals_sent": t.goals_sent, "goals_reached": t.goals_reached,
             "goals_failed": t.goals_failed, "path_length_m": e.path_length_m,
             "start_time_s": self.start_time_s, "end_time_s": end,

@@ -18,7 +18,9 @@ normalised entropy in percent: rviz's costmap colours make it a heatmap) and ``~
 
 The callback queue is never blocked: the synchroniser's callback only stores the newest set; a
 worker thread processes one set at a time, and a set that arrives while the worker is busy
-replaces the waiting one (counted as dropped). Services ``~save_map`` (segue/SaveMap) and
+replaces the waiting one (counted as dropped). After each set (fused or not) the worker publishes
+its image stamp on ``~frame_done`` (std_msgs/Time): the simulator waits for it before the next
+frame (``sim`` parameter ``wait_for_frame_done``), so that no frame is dropped there. Services ``~save_map`` (segue/SaveMap) and
 ``~load_map`` (segue/LoadMap); a periodic checkpoint (``checkpoint_period_s``) and a save on
 shutdown (``save_on_shutdown``) write the same files.
 """
@@ -39,6 +41,7 @@ from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg
 from rospy.numpy_msg import numpy_msg
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import ColorRGBA
+from std_msgs.msg import Time as TimeMsg
 from visualization_msgs.msg import Marker, MarkerArray
 
 from segue.config import ConfigError, check, from_dict
@@ -179,6 +182,7 @@ class SemanticMapperNode:
         self._entropy_pub = rospy.Publisher("~entropy_map", OccupancyGridMsg, queue_size=1,
                                             latch=True)
         self._markers_pub = rospy.Publisher("~class_markers", MarkerArray, queue_size=1)
+        self._done_pub = rospy.Publisher("~frame_done", TimeMsg, queue_size=5)
         self._map_sub = rospy.Subscriber("map", numpy_msg(OccupancyGridMsg), self._on_map,
                                          queue_size=1, buff_size=2 ** 24)
         big = 2 ** 24
@@ -236,7 +240,16 @@ class SemanticMapperNode:
             except Exception as exc:  # never let one bad set stop mapping
                 self.counters.fail("error")
                 rospy.logerr_throttle(5.0, f"semantic_mapper: frame failed: {exc!r}")
+            self._frame_done(msgs)
             self._log_stats()
+
+    def _frame_done(self, msgs) -> None:
+        """``~frame_done``: the image stamp of the set just handled (the simulator's pacing)."""
+        try:
+            image = msgs[self._input_keys.index("image")]
+            self._done_pub.publish(TimeMsg(data=image.header.stamp))
+        except Exception as exc:  # a shutting-down publisher must not stop the worker
+            rospy.logdebug(f"semantic_mapper: frame_done not sent: {exc!r}")
 
     def _latest_occupancy(self) -> OccupancyGrid | None:
         with self._cond:

@@ -78,6 +78,12 @@ class SimNodeConfig:
     #: (the sim waits, /clock at 0, so that nothing is missed while nodes come up)
     wait_for_subscribers: tuple[str, ...] = ()
     stats_period_s: float = 30.0  #: wall time between progress lines in the log [s]
+    #: a std_msgs/Time topic on which the semantic mapper says which frame it has handled
+    #: (``semantic_mapper/frame_done``): while it has a publisher, each camera frame waits
+    #: until the one before was handled, so that the mapper never drops a frame as busy; "" = off
+    wait_for_frame_done: str = ""
+    #: the longest wait for one frame_done [s, wall]; then the frame goes out anyway (counted)
+    frame_done_timeout_s: float = 5.0
     sim: SimConfig = field(default_factory=SimConfig)
     navigation: NavigationConfig = field(default_factory=NavigationConfig)
 
@@ -86,6 +92,7 @@ class SimNodeConfig:
         check(self.max_real_time_factor >= 0, "max_real_time_factor must be >= 0 (0 = no cap)")
         check(self.cmd_vel_timeout_s > 0, "cmd_vel_timeout_s must be > 0")
         check(self.stats_period_s > 0, "stats_period_s must be > 0")
+        check(self.frame_done_timeout_s > 0, "frame_done_timeout_s must be > 0")
         check(isinstance(self.world, str) and self.world != "", "world must be a name or path")
         object.__setattr__(self, "model_paths", tuple(str(p) for p in self.model_paths))
         object.__setattr__(self, "wait_for_subscribers",
@@ -187,7 +194,17 @@ class SimNode:
         self._map_msg = None
         self._map_grid: OccupancyGrid | None = None
         self._empty_grid = OccupancyGrid.unknown(GridGeometry(0, 0))
-        self.counts = {"clouds": 0, "images": 0, "cmd_vel": 0, "maps": 0, "cycles": 0}
+        self.counts = {"clouds": 0, "images": 0, "cmd_vel": 0, "maps": 0, "cycles": 0,
+                       "frame_waits": 0, "frame_wait_timeouts": 0}
+        self._frame_done = threading.Condition()
+        self._frame_done_s = -np.inf  # stamp of the newest frame the mapper has handled
+        self._last_frame_s: float | None = None  # stamp of the newest frame sent
+        self._done_sub = None
+        if c.wait_for_frame_done:
+            from std_msgs.msg import Time as TimeMsg
+
+            self._done_sub = rospy.Subscriber(c.wait_for_frame_done, TimeMsg,
+                                              self._on_frame_done, queue_size=10)
 
         self._clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
         t = CAMERA_TOPICS
@@ -218,6 +235,33 @@ class SimNode:
         with self._lock:
             self._cmd = (float(msg.linear.x), float(msg.angular.z), self.sim.time_s)
             self.counts["cmd_vel"] += 1
+
+    def _on_frame_done(self, msg) -> None:
+        with self._frame_done:
+            self._frame_done_s = max(self._frame_done_s, msg.data.to_sec())
+            self._frame_done.notify_all()
+
+    def _wait_for_frame_done(self) -> None:
+        """Hold the next camera frame until the mapper has handled the last one sent (only
+        while ``wait_for_frame_done`` has a publisher; at most ``frame_done_timeout_s``)."""
+        if (self._done_sub is None or self._last_frame_s is None
+                or self._done_sub.get_num_connections() == 0):
+            return
+        want = self._last_frame_s - 1e-6
+        deadline = time.monotonic() + self.config.frame_done_timeout_s
+        with self._frame_done:
+            if self._frame_done_s >= want:
+                return
+            self.counts["frame_waits"] += 1
+            while self._frame_done_s < want and not rospy.is_shutdown():
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    self.counts["frame_wait_timeouts"] += 1
+                    rospy.logwarn_throttle(10.0, "sim: no frame_done for the frame at %.2f s "
+                                           "within %.1f s; sending the next one"
+                                           % (self._last_frame_s, self.config.frame_done_timeout_s))
+                    return
+                self._frame_done.wait(min(left, 0.1))
 
     def _on_map(self, msg) -> None:
         with self._lock:
@@ -261,6 +305,8 @@ class SimNode:
         self.counts["clouds"] += 1
 
     def _publish_camera(self, f: CameraFrame) -> None:
+        self._wait_for_frame_done()
+        self._last_frame_s = f.stamp_s
         if not self.config.publish_depth:
             f.depth_m = None
         if not self.config.publish_labels:
@@ -358,10 +404,11 @@ class SimNode:
                 rospy.loginfo(
                     "sim: t=%.1f s, %.1fx real time; robot (%.2f, %.2f, %.2f); %d clouds, %d "
                     "images sent; move_base goals: %d received, %d succeeded, %d aborted, %d "
-                    "preempted", self.sim.time_s, rtf, x, y, yaw, self.counts["clouds"],
+                    "preempted; %d frames waited for the mapper (%d timed out)", self.sim.time_s, rtf, x, y, yaw, self.counts["clouds"],
                     self.counts["images"], nav.goals_received if nav else 0,
                     nav.goals_succeeded if nav else 0, nav.goals_aborted if nav else 0,
-                    nav.goals_preempted if nav else 0)
+                    nav.goals_preempted if nav else 0, self.counts["frame_waits"],
+                    self.counts["frame_wait_timeouts"])
                 last_stats, stats_sim = now, self.sim.time_s
 
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from segue.camera import PinholeCamera
+from segue.camera import ZED2I, PinholeCamera
 from segue.config import check
 from segue.frames import LABEL_VOID, CameraFrame, LidarScan
 from segue.sim.classes import class_colors
@@ -69,11 +69,12 @@ class LidarConfig:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """A pinhole RGB-D camera with ground-truth labels (defaults: ZED 2i-like, 640x360)."""
+    """A pinhole RGB-D camera with ground-truth labels (defaults: ``segue.camera.ZED2I``)."""
 
-    width: int = 640
-    height: int = 360
-    hfov_deg: float = 102.0  #: horizontal field of view (about 70 degrees vertical at 16:9)
+    width: int = ZED2I.width
+    height: int = ZED2I.height
+    #: horizontal field of view (``segue.camera.ZED2I``: 70 degrees vertical at 16:9)
+    hfov_deg: float = ZED2I.hfov_deg
     rate_hz: float = 5.0
     min_depth_m: float = 0.3  #: depth pixels nearer than this are NaN
     max_depth_m: float = 10.0  #: depth pixels farther than this are NaN (rgb/labels still drawn)

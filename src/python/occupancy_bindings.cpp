@@ -38,6 +38,7 @@ Eigen::Isometry3d toIsometry(const py::handle& obj) {
 }  // namespace
 
 void def_occupancy_bindings(py::module_& m) {
+  m.attr("LOW_BEAM_CLEAR_MAX_Z_M") = segue::kLowBeamClearMaxZ_m;
   using Config = OccupancyMapperConfig;
   py::class_<Config>(m, "OccupancyMapperConfig",
                      "Parameters of the occupancy mapper (C++ struct; the Python facade is the "

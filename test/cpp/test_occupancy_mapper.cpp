@@ -356,6 +356,7 @@ TEST(OccupancyMapper, HeightBandDecidesWhatIsAnObstacle) {
   // point (z 2.5).
   const std::vector<Eigen::Vector3f> pts{
       {2.02f, 0.02f, 0.5f}, {0.02f, 2.02f, -0.48f}, {-2.02f, 0.02f, 2.0f}};
+  c.clear_rays_above_band = false;  // the option: rays above the band say nothing
   OccupancyMapper m(c);
   const auto s = m.insertScan(pts, T);
   EXPECT_EQ(s.obstacle_points, 1u);
@@ -368,14 +369,53 @@ TEST(OccupancyMapper, HeightBandDecidesWhatIsAnObstacle) {
   EXPECT_EQ(valueAt(m, -1.0, 0.01), OccupancyMapper::kUnknown);   // ceiling ray: ignored
   EXPECT_EQ(valueAt(m, -2.02, 0.02), OccupancyMapper::kUnknown);
 
-  // With clear_rays_above_band the ceiling ray clears up to where it leaves the band
-  // (z 1.8 at 2 * 1.3 / 2.0 = 1.3 m), and no further.
+  // With clear_rays_above_band (the default: the paper's projection) the ceiling ray clears up
+  // to where it leaves the band (z 1.8 at 2 * 1.3 / 2.0 = 1.3 m), and no further.
   c.clear_rays_above_band = true;
+  EXPECT_TRUE(OccupancyMapperConfig().clear_rays_above_band);
   OccupancyMapper m2(c);
   m2.insertScan(pts, T);
   EXPECT_EQ(valueAt(m2, -1.2, 0.01), OccupancyMapper::kFree);
   EXPECT_EQ(valueAt(m2, -1.4, 0.01), OccupancyMapper::kUnknown);
   EXPECT_EQ(valueAt(m2, -2.02, 0.02), OccupancyMapper::kUnknown);
+}
+
+TEST(OccupancyMapper, DefaultsAreThePapersProjectionAndLowBeamClearingIsAnOption) {
+  // The defaults: every beam clears what it passes within the band, up to an indoor range of at
+  // least 30 m (VLP-16: 100 m).
+  const OccupancyMapperConfig d;
+  EXPECT_GE(d.max_range_m, 30.0);
+  EXPECT_TRUE(d.clear_rays_above_band);
+  EXPECT_TRUE(std::isinf(d.clear_max_z_m));
+  // A VLP-16 0.40 m up; a low bed (top 0.3 m) from x 1.0 to 2.0 m; beams rising over it hit a
+  // wall at x 4 m (z 0.8 m) and the ceiling (z 2.4 m, straight up-ish), one falls on the bed's
+  // near side (z 0.2 m).
+  const auto T = pose(0.0, 0.0, 0.4, 0.0);
+  const std::vector<Eigen::Vector3f> pts{
+      {4.02f, 0.02f, 0.4f}, {1.02f, 0.02f, -0.2f}, {3.02f, 0.52f, 2.0f}};
+  OccupancyMapperConfig c = d;
+  c.grow_margin_m = 1.0;
+  OccupancyMapper paper(c);
+  paper.insertScan(pts, T);
+  EXPECT_EQ(valueAt(paper, 4.02, 0.02), OccupancyMapper::kOccupied);  // the wall
+  EXPECT_EQ(valueAt(paper, 1.02, 0.02), OccupancyMapper::kOccupied);  // the bed's side
+  EXPECT_EQ(valueAt(paper, 1.5, 0.02), OccupancyMapper::kFree);   // the beam passed above the bed
+  EXPECT_EQ(valueAt(paper, 3.0, 0.02), OccupancyMapper::kFree);
+  // the ceiling beam clears until it leaves the band (z 1.8 at 1.4 / 2.0 of the way: x 2.11 m)
+  EXPECT_EQ(valueAt(paper, 2.0, 0.34), OccupancyMapper::kFree);
+  EXPECT_EQ(valueAt(paper, 2.5, 0.43), OccupancyMapper::kUnknown);
+
+  // Low-beam clearing: beams clear only below kLowBeamClearMaxZ_m (5 cm above the sensor), so
+  // the cells the beam passed above the bed stay unknown: the safer grid for navigation.
+  c.clear_max_z_m = kLowBeamClearMaxZ_m;
+  OccupancyMapper low(c);
+  low.insertScan(pts, T);
+  EXPECT_DOUBLE_EQ(kLowBeamClearMaxZ_m, 0.45);
+  EXPECT_EQ(valueAt(low, 4.02, 0.02), OccupancyMapper::kOccupied);
+  EXPECT_EQ(valueAt(low, 1.02, 0.02), OccupancyMapper::kOccupied);
+  EXPECT_EQ(valueAt(low, 0.2, 0.01), OccupancyMapper::kFree);      // below 0.45 m: cleared
+  EXPECT_EQ(valueAt(low, 1.5, 0.02), OccupancyMapper::kUnknown);   // above it: unknown
+  EXPECT_EQ(valueAt(low, 3.0, 0.02), OccupancyMapper::kUnknown);
 }
 
 TEST(OccupancyMapper, MaxRangeCutsRaysWithoutAnObstacle) {
@@ -597,6 +637,7 @@ TEST(OccupancyMapper, Grid2DMatchesBruteForceReferenceOnRandomScans) {
   c.resolution_m = 0.1;
   c.max_range_m = 5.0;
   c.min_range_m = 0.3;
+  c.clear_rays_above_band = false;  // the reference ignores rays above the band
   OccupancyMapper m(c);
   ReferenceGrid2D ref(c);
   std::mt19937 gen(2024);

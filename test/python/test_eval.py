@@ -35,13 +35,13 @@ def test_paper_sweeps_and_shared_episodes_are_planned_once():
     specs = ex.plan(tabs, fake_worlds(), [0, 1, 2, 3, 4], poses)
     keys = [s.key for s in specs]
     assert len(keys) == len(set(keys))
-    # per world, seed and pose: 6 methods + 6 US + 6 IS, less Table I's SeGuE US (1000 samples)
+    # per world, seed and pose: 6 methods + 6 US + 6 IS, less Table I's SeGuE US (200 samples)
     # and SeGuE IS (2 x 50), which are Table II's and Table III's default rows
     assert len(specs) == 16 * 5 * (1 + 2)
     t1_us = tabs[0].rows[4].config
-    assert t1_us == ex.uniform_config("segue-us", 1000)
+    assert t1_us == ex.uniform_config("segue-us", 200) == ex.default_config("segue-us")
     assert tabs[0].rows[5].config == ex.importance_config("segue-is", 2, 50)
-    assert t1_us.slug == "us1000" and tabs[2].rows[0].config.slug == "is2x50"
+    assert t1_us.slug == "us200" and tabs[2].rows[0].config.slug == "is2x50"
     assert ex.Config("frontier").slug == "default"
     # every method of a world starts from the same pose
     sh = {s.start_pose for s in specs if s.world.name == "small_house"}
@@ -358,7 +358,7 @@ def test_cli_tiny_run_writes_rows_tables_figures_and_resumes(tmp_path, capsys):
     rows = runner.read_csv_rows(out / "episodes.csv")
     assert len(rows) == 1
     r = rows[0]
-    assert r["method"] == "segue-us" and r["world"] == "embedded" and r["num_samples"] == 1000
+    assert r["method"] == "segue-us" and r["world"] == "embedded" and r["num_samples"] == 200
     assert r["error"] == "" and r["termination"] == "simulated time budget of 4 s reached"
     assert r["terminated_by_explorer"] is False and r["sim_time_s"] == pytest.approx(4.0)
     assert 0 < r["coverage"] <= 1 and 0 < r["average_entropy_nats"] <= LN150 + 1e-6

@@ -147,7 +147,9 @@ def test_registry_names_and_errors():
 def test_config_defaults_match_the_paper():
     c = SegueConfig()
     assert c.tau == 0.05 and not c.drop_goal_below_tau
-    assert c.uniform.num_samples == 1000
+    assert c.uniform.num_samples == 200
+    # the paper's termination: tau alone (the gate and the guard are named options)
+    assert c.min_visible_cells == 1 and c.unobservable_after_visits == 0
     assert (c.importance.iterations, c.importance.samples_per_iteration) == (2, 50)
 
 

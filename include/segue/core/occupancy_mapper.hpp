@@ -38,20 +38,27 @@ struct OccupancyMapperConfig {
   double octomap_resolution_m = 0.05;
   //! Points nearer the sensor origin than this are dropped (counted) [m].
   double min_range_m = 0.0;
-  //! Rays longer than this are cut here: free space up to the cut, no obstacle [m].
-  double max_range_m = 10.0;
+  //! Rays longer than this are cut here: free space up to the cut, no obstacle [m]. The
+  //! default is a stated indoor range for the VLP-16 (datasheet: 100 m): 30 m is longer than any
+  //! room or corridor of the worlds, so every beam that hits a wall indoors maps its whole way,
+  //! and it bounds the grid a beam through an open door or window can grow.
+  double max_range_m = 30.0;
   //! Bottom of the obstacle band: endpoints below are floor and only clear space [m, map z].
   double obstacle_min_z_m = 0.10;
   //! Top of the obstacle band: endpoints above are ceiling/overhang [m, map z].
   double obstacle_max_z_m = 1.80;
   //! 2D backend: a ray to a point above the band clears cells up to where it leaves the band
-  //! (true), or is ignored (false). The octomap backend always ray-casts such rays in 3D.
-  bool clear_rays_above_band = false;
+  //! (true: the paper's grid, 3D LiDAR data projected onto the ground plane, where every beam
+  //! clears what it passes within the band), or is ignored (false). The octomap backend always
+  //! ray-casts such rays in 3D.
+  bool clear_rays_above_band = true;
   //! 2D backend: a ray clears cells only where it is at most this high (map z) [m]; its endpoint
-  //! still counts (hit or floor). An ascending beam that passes above a low obstacle (a bed or a
-  //! sofa lower than the beam) shows nothing about the column below it, so with the sensor's
-  //! height here such cells stay unknown instead of becoming free. Infinity: every ray clears
-  //! its whole 2D path (the octomap backend always ray-casts in 3D).
+  //! still counts (hit or floor). Infinity (the default, the paper's projection): every ray
+  //! clears its whole 2D path within the band. A finite value is the "low-beam clearing" option
+  //! (kLowBeamClearMaxZ_m, 5 cm above the VLP-16): an ascending beam that passes above a low
+  //! obstacle (a bed or a sofa lower than the beam) shows nothing about the column below it, so
+  //! such cells stay unknown instead of becoming free. That is the safer grid for navigation
+  //! (nothing the LiDAR has not seen from the side is called free); the metrics use the paper's.
   double clear_max_z_m = std::numeric_limits<double>::infinity();
   //! Probability of occupancy after a hit / after a miss (OctoMap's sensor model) [0..1].
   double prob_hit = 0.7;
@@ -76,6 +83,9 @@ struct OccupancyMapperConfig {
   //! `config_(config.checkValid())`.
   const OccupancyMapperConfig& checkValid() const;
 };
+
+//! clear_max_z_m of the low-beam clearing option: 5 cm above the simulated VLP-16 (0.40 m).
+constexpr double kLowBeamClearMaxZ_m = 0.45;
 
 //! "grid2d" | "octomap" <-> Backend; parseBackend throws std::invalid_argument listing both.
 OccupancyMapperConfig::Backend parseOccupancyBackend(const std::string& name);
