@@ -261,6 +261,8 @@ OCCUPANCY_BACKENDS = ("grid2d", "octomap")
 
 # The defaults live in the C++ struct (also used by the ROS nodelet); the dataclass reads them.
 _OCC_DEFAULTS = _core.OccupancyMapperConfig()
+#: ``clear_max_z_m`` of the low-beam clearing option (C++ ``segue::kLowBeamClearMaxZ_m``) [m]
+LOW_BEAM_CLEAR_MAX_Z_M: float = float(_core.LOW_BEAM_CLEAR_MAX_Z_M)
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,9 @@ The callback queue is never blocked: the synchroniser's callback only stores the
 worker thread processes one set at a time, and a set that arrives while the worker is busy
 replaces the waiting one (counted as dropped). After each set (fused or not) the worker publishes
 its image stamp on ``~frame_done`` (std_msgs/Time): the simulator waits for it before the next
-frame (``sim`` parameter ``wait_for_frame_done``), so that no frame is dropped there. Services ``~save_map`` (segue/SaveMap) and
-``~load_map`` (segue/LoadMap); a periodic checkpoint (``checkpoint_period_s``) and a save on
-shutdown (``save_on_shutdown``) write the same files.
+frame (``sim`` parameter ``wait_for_frame_done``), so that no frame is dropped there. Services
+``~save_map`` (segue/SaveMap) and ``~load_map`` (segue/LoadMap); a periodic checkpoint
+(``checkpoint_period_s``) and a save on shutdown (``save_on_shutdown``) write the same files.
 """
 from __future__ import annotations
 

@@ -257,9 +257,9 @@ class SimNode:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     self.counts["frame_wait_timeouts"] += 1
-                    rospy.logwarn_throttle(10.0, "sim: no frame_done for the frame at %.2f s "
-                                           "within %.1f s; sending the next one"
-                                           % (self._last_frame_s, self.config.frame_done_timeout_s))
+                    rospy.logwarn_throttle(
+                        10.0, f"sim: no frame_done for the frame at {self._last_frame_s:.2f} s "
+                        f"within {self.config.frame_done_timeout_s:.1f} s; sending the next one")
                     return
                 self._frame_done.wait(min(left, 0.1))
 
@@ -404,7 +404,8 @@ class SimNode:
                 rospy.loginfo(
                     "sim: t=%.1f s, %.1fx real time; robot (%.2f, %.2f, %.2f); %d clouds, %d "
                     "images sent; move_base goals: %d received, %d succeeded, %d aborted, %d "
-                    "preempted; %d frames waited for the mapper (%d timed out)", self.sim.time_s, rtf, x, y, yaw, self.counts["clouds"],
+                    "preempted; %d frames waited for the mapper (%d timed out)",
+                    self.sim.time_s, rtf, x, y, yaw, self.counts["clouds"],
                     self.counts["images"], nav.goals_received if nav else 0,
                     nav.goals_succeeded if nav else 0, nav.goals_aborted if nav else 0,
                     nav.goals_preempted if nav else 0, self.counts["frame_waits"],

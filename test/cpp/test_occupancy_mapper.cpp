@@ -241,7 +241,7 @@ TEST(OccupancyMapperConfig, DefaultsAreValidAndBadFieldsAreNamed) {
   };
   expect_bad([](auto& c) { c.resolution_m = 0.0; }, "resolution_m");
   expect_bad([](auto& c) { c.max_range_m = -1.0; }, "max_range_m");
-  expect_bad([](auto& c) { c.min_range_m = 20.0; }, "max_range_m");
+  expect_bad([](auto& c) { c.min_range_m = 40.0; }, "max_range_m");
   expect_bad([](auto& c) { c.obstacle_min_z_m = 2.0; }, "obstacle_min_z_m");
   expect_bad([](auto& c) { c.prob_hit = 0.4; }, "prob_hit");
   expect_bad([](auto& c) { c.prob_miss = 0.6; }, "prob_miss");
@@ -407,10 +407,10 @@ TEST(OccupancyMapper, DefaultsAreThePapersProjectionAndLowBeamClearingIsAnOption
 
   // Low-beam clearing: beams clear only below kLowBeamClearMaxZ_m (5 cm above the sensor), so
   // the cells the beam passed above the bed stay unknown: the safer grid for navigation.
-  c.clear_max_z_m = kLowBeamClearMaxZ_m;
+  c.clear_max_z_m = segue::kLowBeamClearMaxZ_m;
   OccupancyMapper low(c);
   low.insertScan(pts, T);
-  EXPECT_DOUBLE_EQ(kLowBeamClearMaxZ_m, 0.45);
+  EXPECT_DOUBLE_EQ(segue::kLowBeamClearMaxZ_m, 0.45);
   EXPECT_EQ(valueAt(low, 4.02, 0.02), OccupancyMapper::kOccupied);
   EXPECT_EQ(valueAt(low, 1.02, 0.02), OccupancyMapper::kOccupied);
   EXPECT_EQ(valueAt(low, 0.2, 0.01), OccupancyMapper::kFree);      // below 0.45 m: cleared

@@ -20,6 +20,7 @@ def test_short_episodes_are_deterministic_for_a_seed(world):
     b = run_episode(world, "segue-us", cfg, seed=3)
     assert a.termination == "simulated time budget of 12 s reached"
     assert not a.terminated_by_explorer and a.explorer_state == "navigating"
+    assert a.ending_rule == "budget"
     assert np.array_equal(a.trajectory, b.trajectory)
     for k in a.curves:
         assert np.array_equal(a.curves[k], b.curves[k])
@@ -51,7 +52,7 @@ def test_config_is_validated():
 def test_segue_us_covers_the_embedded_world_and_stops_on_its_own(world):
     r = run_episode(world, "segue-us", EpisodeConfig(max_sim_time_s=600.0), seed=0)
     assert r.terminated_by_explorer, r.termination
-    assert r.explorer_state == "done" and "tau" in r.termination
+    assert r.explorer_state == "done" and "tau" in r.termination and r.ending_rule == "tau"
     assert r.final_coverage >= 0.9
     # the curves are what the final maps say, and they grow
     assert r.curves["coverage"][-1] == pytest.approx(coverage(r.semantic_map, r.occupancy))

@@ -12,8 +12,8 @@ from explore_doubles import KinematicNavClient, ref_scorer_factory, room_grid
 from segue.camera import ZED2I, CameraModel
 from segue.exploration import Explorer, ExplorerConfig
 from segue.exploration.navigation import GoalTrackerConfig
-from segue.exploration.sampling import sample_uniform
 from segue.exploration.reachability import compute_reachable
+from segue.exploration.sampling import sample_uniform
 from segue.exploration.scores import ViewSettings
 from segue.exploration.segue_strategy import GATED_SEGUE, SegueConfig
 from segue.exploration.strategies import make_strategy
