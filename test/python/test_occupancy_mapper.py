@@ -106,8 +106,14 @@ def test_points_outside_the_band_and_beyond_max_range():
     grid = mapper.grid()
     assert value_at(grid, 2.02, 0.02) == 100  # obstacle in the band
     assert value_at(grid, 0.02, 2.02) == 0  # floor point: free, not an obstacle
-    assert value_at(grid, -1.0, 0.02) == -1  # above the band: ignored
+    # above the band: the ray clears up to where it leaves the band (z 1.8 at x -1.3 m), the
+    # paper's projection (the default)
+    assert value_at(grid, -1.0, 0.02) == 0 and value_at(grid, -1.6, 0.02) == -1
     assert value_at(grid, 0.02, -3.8) == 0 and value_at(grid, 0.02, -4.2) == -1  # cut at 4 m
+    off = core.OccupancyMapper(core.OccupancyMapperConfig(max_range_m=4.0,
+                                                          clear_rays_above_band=False))
+    off.insert_scan(pts, T)
+    assert value_at(off.grid(), -1.0, 0.02) == -1  # the option: ignored
 
 
 def test_nan_points_are_dropped_and_counted(rng):
