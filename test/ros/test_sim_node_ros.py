@@ -84,7 +84,9 @@ class SimNodeWiring(unittest.TestCase):
             self.assertEqual(m.header.frame_id, "camera_optical_frame")
             self.assertEqual((m.width, m.height), (640, 360))
         cam = cv.camera_from_msg(info)
-        self.assertAlmostEqual(math.degrees(cam.hfov_rad), 102.0, places=3)
+        from segue.camera import ZED2I  # the one camera model: 70 deg vertical at 16:9
+
+        self.assertAlmostEqual(math.degrees(cam.hfov_rad), ZED2I.hfov_deg, places=3)
         d = cv.depth_from_msg(depth)
         self.assertTrue(np.isfinite(d).mean() > 0.5)
         self.assertTrue(np.nanmin(d) >= 0.3 and np.nanmax(d) <= 10.0)
