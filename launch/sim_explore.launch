@@ -24,9 +24,12 @@
   <!-- pose scoring: core (in the explorer) | service (the pose_scorer nodelet's ScorePoses) -->
   <arg name="scorer" default="core"/>
   <arg name="extractor" default="simulated"/>
-  <!-- depth (the simulated RGB-D camera's depth pixels, as segue.episode) | lidar (the paper's
-       LiDAR points; on the robot) -->
-  <arg name="projection_source" default="depth"/>
+  <!-- lidar (the paper's LiDAR points, as segue.episode) | depth (the simulated RGB-D camera's
+       depth pixels) -->
+  <arg name="projection_source" default="lidar"/>
+  <!-- occupancy_mapper's clear_max_z_m: "" = the paper's grid (every beam clears its way within
+       the obstacle band, as segue.episode); 0.45 = low-beam clearing (docs/exploration.md) -->
+  <arg name="clear_max_z_m" default=""/>
   <!-- DINOv2 (extractor:=dinov2): files, device, input size (docs/perception.md) -->
   <arg name="dinov2_variant" default="vits14"/>
   <arg name="dinov2_weights" default="$(optenv SEGUE_DINOV2_WEIGHTS )"/>
@@ -60,10 +63,7 @@
     <arg name="dinov2_input_size" value="$(arg dinov2_input_size)"/>
     <arg name="dinov2_weights_sha256" value="$(arg dinov2_weights_sha256)"/>
     <arg name="dinov2_head_sha256" value="$(arg dinov2_head_sha256)"/>
-    <!-- as segue.episode: the simulated VLP-16 sits 0.40 m up; beams clear cells only up to 5 cm
-         above it, so the tops of low furniture stay unknown instead of becoming known free cells
-         that no sensor can give a feature (with .inf SeGuE never stopped in the apartment) -->
-    <arg name="clear_max_z_m" value="0.45"/>
+    <arg name="clear_max_z_m" value="$(arg clear_max_z_m)"/>
     <!-- on any shutdown (the end, SIGINT/SIGTERM, a required node's death) the mapper writes
          its map beside the explorer's results -->
     <arg name="save_on_shutdown" value="$(arg output_dir)"/>
