@@ -12,12 +12,11 @@ leaving the map stops a ray; unknown cells are transparent by default (an NBV-st
 assumption: a pose next to unexplored space is credited with what it may see there), or block
 with ``unknown_is_transparent=False``. A pose off the map, or in a blocking cell, sees nothing.
 
-The C++ core snaps the pose to the centre of its cell and decides each cell along one of a fixed
-fan of straight rays that passes within half a cell of the line to the cell's centre
-(``include/segue/core/ray_fan.hpp``). So it differs from an exact straight line per cell
-(:mod:`segue.reference.view_mask`) only on cells a line just grazes (within half a cell of a
-corner of a blocking cell) and on cells within half a bearing bin of a cone edge
-(``ray_fan_info(...)["bin_width_rad"] / 2``; under half a cell at max range).
+The C++ core snaps the pose to the centre of its cell and computes exactly the rule of one
+straight segment from there to each cell's centre, corners included (a segment through a grid
+vertex touches all four cells around it, any of which blocks it): a sweep over the exact
+bearings of the cells in range (``include/segue/core/ray_fan.hpp``). The test reference with the
+same rule, two independent ways: :mod:`segue.testing.view_mask`.
 
 Arrays go in and out without copies: occupancy ``int8 (H, W)``, score grid ``float32 (H, W)``
 with scores in ``[0, 1]``, converged ``uint8 (H, W)``, poses ``float64 (K, 3)``; each must be
@@ -53,6 +52,7 @@ __all__ = [
     "core_geometry",
     "core_version",
     "ray_fan_info",
+    "seal_wall_gaps",
     "view_mask",
 ]
 
@@ -184,8 +184,18 @@ def view_mask(
 
 
 def ray_fan_info(max_range_cells: float, min_range_cells: float = 0.0) -> dict:
-    """Facts about the C++ ray fan for a range in cells (see ``_core.ray_fan_info``)."""
+    """Facts about the C++ visibility sweep for a range in cells (see ``_core.ray_fan_info``)."""
     return dict(_core.ray_fan_info(float(max_range_cells), float(min_range_cells)))
+
+
+def seal_wall_gaps(occupancy: OccupancyGrid) -> OccupancyGrid:
+    """A copy of ``occupancy`` in which every unknown cell with an occupied 8-neighbour is
+    occupied (100), for ray casting only (``segue::sealWallGaps``, which the pose scorer nodelet
+    runs too): one-cell gaps in walls and the unknown side of a wall close; doorways and
+    frontiers stay open (they lose one cell at each jamb)."""
+    _check_occupancy(occupancy)
+    sealed = _core.seal_wall_gaps(occupancy.data, int(occupancy.occupied_threshold))
+    return OccupancyGrid(sealed, occupancy.geometry, occupancy.occupied_threshold)
 
 
 class PoseScorer:

@@ -115,30 +115,13 @@ class PoseScorerLike(Protocol):
 ScorerFactory = Callable[[ViewSettings, int, int], PoseScorerLike]
 
 
-def seal_wall_gaps(occupancy: OccupancyGrid) -> OccupancyGrid:
-    """A copy of ``occupancy`` in which every unknown cell with an occupied 8-neighbour is
-    occupied (100): for ray casting only. Doorways and frontiers stay open (they lose one cell
-    at each jamb); one-cell gaps in walls, and the unknown side of a wall, close."""
-    import cv2
-
-    occ = occupancy.occupied_mask()
-    if not occ.any():
-        return occupancy
-    near = cv2.dilate(occ.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    seal = near & ~occupancy.known_mask()
-    if not seal.any():
-        return occupancy
-    data = occupancy.data.copy()
-    data[seal] = 100
-    return OccupancyGrid(data, occupancy.geometry)
-
-
 class CoreScorer:
     """``segue.core.PoseScorer`` and ``segue.core.view_mask`` for one view model (with
-    ``seal_wall_gaps``, on the sealed copy of each occupancy grid, made once per grid)."""
+    ``seal_wall_gaps``, on the sealed copy of each occupancy grid made once per grid by
+    ``segue.core.seal_wall_gaps``, the pose scorer nodelet's own C++ ``segue::sealWallGaps``)."""
 
     def __init__(self, view: ViewSettings, min_visible_cells: int, num_threads: int = 1) -> None:
-        from segue.core import PoseScorer, PoseScorerConfig, ViewMaskConfig, view_mask
+        from segue.core import PoseScorer, PoseScorerConfig, ViewMaskConfig, seal_wall_gaps, view_mask
 
         self.view_config = ViewMaskConfig(
             hfov_rad=view.hfov_rad,
@@ -151,6 +134,7 @@ class CoreScorer:
                              num_threads=int(num_threads))
         )
         self._view_mask = view_mask
+        self._seal_wall_gaps = seal_wall_gaps
         self._seal = bool(view.seal_wall_gaps)
         self._sealed: tuple[OccupancyGrid, OccupancyGrid] | None = None  # (given, sealed)
 
@@ -158,7 +142,7 @@ class CoreScorer:
         if not self._seal:
             return occupancy
         if self._sealed is None or self._sealed[0] is not occupancy:
-            self._sealed = (occupancy, seal_wall_gaps(occupancy))
+            self._sealed = (occupancy, self._seal_wall_gaps(occupancy))
         return self._sealed[1]
 
     def score(self, occupancy, score_grid, converged, poses):

@@ -7,6 +7,7 @@
 #include <cstring>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 
 namespace segue {
 
@@ -16,71 +17,66 @@ constexpr float kScaleF = static_cast<float>(PoseScorer::kScoreScale);
 
 inline uint32_t quantize(float s) { return static_cast<uint32_t>(s * kScaleF); }
 
-//! Sums the scores of visible, owned, non-converged cells in fixed point. Unsigned arithmetic
-//! wraps, so remove() may run before the matching visit() and totals stay exact.
+//! Sums the scores of visible non-converged cells of the cone in fixed point.
 struct ScoreSum {
-  const uint16_t* meta;
   const float* score;
   const uint8_t* converged;
   uint64_t q = 0;
   uint64_t n = 0;
 
-  inline void visit(uint32_t node, std::ptrdiff_t cell) {
-    const uint64_t w = static_cast<uint64_t>(meta[node] >> 15) & static_cast<uint64_t>(converged[cell] == 0);
+  inline void visit(uint32_t /*rank*/, uint32_t counted, std::ptrdiff_t cell) {
+    const uint64_t w = static_cast<uint64_t>(counted) & static_cast<uint64_t>(converged[cell] == 0);
     q += quantize(score[cell]) & (0 - w);
     n += w;
   }
-  inline void add(std::ptrdiff_t cell) {
-    if (converged[cell] == 0) {
-      q += quantize(score[cell]);
-      n += 1;
-    }
-  }
-  inline void remove(std::ptrdiff_t cell) {
-    if (converged[cell] == 0) {
-      q -= quantize(score[cell]);
-      n -= 1;
-    }
-  }
 };
 
-//! One 32-bit word per cell, packed once per call when many poses share the grid: bit 31 the
-//! cell blocks, bit 30 it counts (not converged), bits 0..24 its quantized score when it counts.
+//! One 32-bit word per cell, packed once per call when many poses share the grid, in a buffer
+//! with a border of reachCells() around the grid: bit 31 the cell blocks (so does the border),
+//! bit 30 it counts (not converged), bits 0..24 its quantized score when it counts.
 constexpr uint32_t kBlocksBit = 0x80000000u;
 constexpr uint32_t kCountsBit = 0x40000000u;
 constexpr uint32_t kScoreBits = 0x01ffffffu;
 
 struct PackedCells {
   const uint32_t* words;
-  int width;
+  int width;  // of the buffer
   int height;
-  int origin_cx;
+  int origin_cx;  // in the buffer
   int origin_cy;
   const int32_t* offsets;
+  static constexpr bool kPadded = true;
   bool blocks(std::ptrdiff_t cell) const { return (words[cell] & kBlocksBit) != 0; }
 };
 
 struct PackedScoreSum {
-  const uint16_t* meta;
   const uint32_t* words;
   uint64_t q = 0;
   uint64_t n = 0;
 
-  inline void visit(uint32_t node, std::ptrdiff_t cell) {
+  inline void visit(uint32_t /*rank*/, uint32_t counted, std::ptrdiff_t cell) {
     const uint32_t word = words[cell];
-    const uint64_t w = static_cast<uint64_t>(meta[node] >> 15) & (word >> 30);
+    const uint64_t w = static_cast<uint64_t>(counted) & (word >> 30);
     q += (word & kScoreBits) & (0 - w);
     n += w;
   }
-  inline void add(std::ptrdiff_t cell) {
-    const uint32_t word = words[cell];
-    q += word & kScoreBits;
-    n += (word >> 30) & 1u;
-  }
-  inline void remove(std::ptrdiff_t cell) {
-    const uint32_t word = words[cell];
-    q -= word & kScoreBits;
-    n -= (word >> 30) & 1u;
+};
+
+//! Per-rank sums of a 360-degree walk, for many cones at once: a cone's sum is a difference of
+//! two prefix sums over ranks.
+template <class Sum>
+struct RankSums {
+  Sum sum;         // does the per-cell work; its q, n are reset per visit
+  uint64_t* q_at;  // numRanks() entries
+  uint32_t* n_at;
+
+  inline void visit(uint32_t rank, uint32_t counted, std::ptrdiff_t cell) {
+    if (counted == 0) return;
+    sum.q = 0;
+    sum.n = 0;
+    sum.visit(rank, counted, cell);
+    q_at[rank] += sum.q;
+    n_at[rank] += static_cast<uint32_t>(sum.n);
   }
 };
 
@@ -97,23 +93,35 @@ bool scoresValid(const float* s, std::size_t begin, std::size_t end) {
   return bad == 0;
 }
 
-//! Packs rows [row_lo, row_hi) of the grid into words (indexed like the grid); returns whether
-//! their scores are all valid (scoresValid).
+//! Packs grid rows [row_lo, row_hi) into the padded buffer (row width w + 2 pad, grid cell
+//! (x, y) at buffer cell (x + pad, y + pad)) and writes the border around them: the pad columns
+//! of those rows, and pad rows above and below (as far as the rows reachable from them).
+//! Returns whether their scores are all valid (scoresValid).
 bool packRows(const OccupancyView& occ, const float* score, const uint8_t* conv, const uint8_t* blocking,
-              int row_lo, int row_hi, uint32_t* words, int threads) {
-  const int w = occ.width();
+              int row_lo, int row_hi, int pad, uint32_t* words, int threads) {
+  const int w = occ.width(), h = occ.height();
+  const std::size_t bw = static_cast<std::size_t>(w) + 2 * static_cast<std::size_t>(pad);
   const int8_t* o = occ.data();
   uint32_t bad = 0;
 #pragma omp parallel for schedule(static) num_threads(threads) reduction(| : bad)
-  for (int y = row_lo; y < row_hi; ++y) {
+  for (int y = row_lo - pad; y < row_hi + pad; ++y) {
+    uint32_t* row = words + static_cast<std::size_t>(y + pad) * bw;
+    if (y < 0 || y >= h) {
+      std::fill(row, row + bw, kBlocksBit);
+      continue;
+    }
+    if (y < row_lo || y >= row_hi) continue;  // reachable rows are [row_lo, row_hi) only
+    std::fill(row, row + pad, kBlocksBit);
+    std::fill(row + pad + w, row + bw, kBlocksBit);
     const std::size_t base = static_cast<std::size_t>(y) * static_cast<std::size_t>(w);
+    uint32_t* out = row + pad;
     for (std::size_t i = base; i < base + static_cast<std::size_t>(w); ++i) {
       uint32_t bits;
       std::memcpy(&bits, score + i, sizeof bits);
       bad |= static_cast<uint32_t>(bits > 0x3f800000u) & static_cast<uint32_t>(bits != 0x80000000u);
       const uint32_t b = blocking[static_cast<uint8_t>(o[i])] ? kBlocksBit : 0u;
       const uint32_t c = conv[i] == 0 ? (kCountsBit | quantize(score[i])) : 0u;
-      words[i] = b | c;
+      out[i - base] = b | c;
     }
   }
   return bad == 0;
@@ -148,24 +156,27 @@ std::vector<uint32_t> spatialOrder(const std::vector<ViewOrigin>& origins) {
 //! Per-call state shared by all poses: the fan, the grids and, when packed, the packed words.
 struct CallFrame {
   const RayFan* fan;
-  const int32_t* offsets;
+  const std::vector<int32_t>* offsets;         // for the grid's width
+  const std::vector<int32_t>* padded_offsets;  // for the packed buffer's width
   const OccupancyView* occupancy;
   const uint8_t* blocking;
   const float* score;
   const uint8_t* conv;
   std::unique_ptr<uint32_t[]> words;  // null: read the three grids directly
+  int pad = 0;
 
   //! Calls fn(ctx, sum) with the context and an empty sum for traversals from cell (cx, cy).
   template <class Fn>
   void withContext(int cx, int cy, Fn&& fn) const {
     const int w = occupancy->width(), h = occupancy->height();
     if (words) {
-      PackedCells ctx{words.get(), w, h, cx, cy, offsets};
-      PackedScoreSum sum{fan->nodeMeta(), words.get()};
+      PackedCells ctx{words.get(), w + 2 * pad, h + 2 * pad, cx + pad, cy + pad,
+                      padded_offsets->data()};
+      PackedScoreSum sum{words.get()};
       fn(ctx, sum);
     } else {
-      FanWalkContext ctx{occupancy->data(), blocking, w, h, cx, cy, offsets};
-      ScoreSum sum{fan->nodeMeta(), score, conv};
+      FanWalkContext ctx{occupancy->data(), blocking, w, h, cx, cy, offsets->data()};
+      ScoreSum sum{score, conv};
       fn(ctx, sum);
     }
   }
@@ -193,12 +204,15 @@ void packAndCheck(CallFrame& frame, const std::vector<ViewOrigin>& origins, doub
     const int reach = frame.fan->reachCells();
     lo = std::max(0, lo - reach);
     hi = std::min(occ.height(), hi + reach + 1);
-    const double cells = static_cast<double>(hi - lo) * static_cast<double>(width);
+    const double cells = static_cast<double>(hi - lo) * static_cast<double>(width + 2 * reach);
     const double visits =
-        static_cast<double>(valid) * static_cast<double>(frame.fan->numNodes()) * share_of_fan;
+        static_cast<double>(valid) * static_cast<double>(frame.fan->numCells()) * share_of_fan;
     if (cells <= visits / 4) {
-      frame.words.reset(new uint32_t[occ.geometry().size()]);
-      ok = packRows(occ, frame.score, frame.conv, frame.blocking, lo, hi, frame.words.get(), threads);
+      frame.pad = reach;
+      const std::size_t bw = width + 2 * static_cast<std::size_t>(reach);
+      const std::size_t bh = static_cast<std::size_t>(occ.height()) + 2 * static_cast<std::size_t>(reach);
+      frame.words.reset(new uint32_t[bw * bh]);
+      ok = packRows(occ, frame.score, frame.conv, frame.blocking, lo, hi, reach, frame.words.get(), threads);
       packed_lo = lo;
       packed_hi = hi;
     }
@@ -231,6 +245,8 @@ PoseScorer::Prepared PoseScorer::prepare(const GridGeometry& geometry) const {
   if (prepared_.fan != fan || prepared_width_ != geometry.width) {
     prepared_.fan = fan;
     prepared_.offsets = std::make_shared<const std::vector<int32_t>>(fan->linearOffsets(geometry.width));
+    prepared_.padded_offsets = std::make_shared<const std::vector<int32_t>>(
+        fan->linearOffsets(geometry.width + 2 * fan->reachCells()));
     prepared_width_ = geometry.width;
   }
   return prepared_;
@@ -268,7 +284,8 @@ void PoseScorer::score(const OccupancyView& occupancy, const GridView<const floa
   const Prepared prep = prepare(occupancy.geometry());
   const RayFan& fan = *prep.fan;
   const int threads = this->threads();
-  CallFrame frame{&fan, prep.offsets->data(), &occupancy, blocks_.data(), score_grid.data(), converged.data(), nullptr};
+  CallFrame frame{&fan, prep.offsets.get(), prep.padded_offsets.get(), &occupancy, blocks_.data(),
+                  score_grid.data(), converged.data(), nullptr};
   std::vector<ViewOrigin> origins(num_poses);
   for (std::size_t k = 0; k < num_poses; ++k) {
     origins[k] = viewOrigin(occupancy, frame.blocking, poses[3 * k], poses[3 * k + 1]);
@@ -279,7 +296,10 @@ void PoseScorer::score(const OccupancyView& occupancy, const GridView<const floa
   const GridGeometry& g = occupancy.geometry();
   const std::vector<uint32_t> order = spatialOrder(origins);
   const long n = static_cast<long>(num_poses);
-#pragma omp parallel for schedule(dynamic, 16) num_threads(threads)
+#pragma omp parallel num_threads(threads)
+  {
+  std::vector<uint64_t> shadow(fan.shadowWords());
+#pragma omp for schedule(dynamic, 16)
   for (long i = 0; i < n; ++i) {
     const std::size_t k = order[static_cast<std::size_t>(i)];
     const ViewOrigin& origin = origins[k];
@@ -291,14 +311,15 @@ void PoseScorer::score(const OccupancyView& occupancy, const GridView<const floa
         sum_q += quantize(frame.score[oc]);
         count += 1;
       }
-      const BinRange bins = fan.binsForCone(poses[3 * k + 2], hfov);
+      const RankRange ranks = fan.ranksForCone(poses[3 * k + 2], hfov);
       frame.withContext(origin.cx, origin.cy, [&](const auto& ctx, auto& sum) {
-        fan.forEachVisible(ctx, bins, sum);
+        fan.forEachVisible(ctx, ranks, shadow.data(), sum);
         sum_q += sum.q;
         count += sum.n;
       });
     }
     writeResult(out, k, sum_q, static_cast<uint32_t>(count));
+  }
   }
 }
 
@@ -318,24 +339,30 @@ void PoseScorer::scoreHeadings(const OccupancyView& occupancy, const GridView<co
   const Prepared prep = prepare(occupancy.geometry());
   const RayFan& fan = *prep.fan;
   const int threads = this->threads();
-  CallFrame frame{&fan, prep.offsets->data(), &occupancy, blocks_.data(), score_grid.data(), converged.data(), nullptr};
+  CallFrame frame{&fan, prep.offsets.get(), prep.padded_offsets.get(), &occupancy, blocks_.data(),
+                  score_grid.data(), converged.data(), nullptr};
   std::vector<ViewOrigin> origins(num_positions);
   for (std::size_t k = 0; k < num_positions; ++k) {
     origins[k] = viewOrigin(occupancy, frame.blocking, positions[2 * k], positions[2 * k + 1]);
   }
-  packAndCheck(frame, origins, num_yaws > 0 ? 1.0 : 0.0, threads);
+  const double hfov = config_.view.hfov_rad;
+  const double cover = static_cast<double>(num_yaws) * std::min(1.0, hfov / (2 * M_PI));
+  // One circle per position when the cones cover more than about twice the circle (the walk
+  // of the circle, clearing and summing per-rank arrays cost about two circles of cone walks).
+  const bool circle = cover > 2.0;
+  packAndCheck(frame, origins, circle ? 1.0 : cover, threads);
   if (num_positions == 0 || num_yaws == 0) return;
   const GridGeometry& g = occupancy.geometry();
-  const int nb = fan.numBins();
-  const std::size_t N = static_cast<std::size_t>(nb);
-  std::vector<BinRange> cones(num_yaws);
-  for (std::size_t h = 0; h < num_yaws; ++h) cones[h] = fan.binsForCone(yaws[h], config_.view.hfov_rad);
+  const uint32_t M = fan.numRanks();
+  std::vector<RankRange> cones(num_yaws);
+  for (std::size_t h = 0; h < num_yaws; ++h) cones[h] = fan.ranksForCone(yaws[h], hfov);
   const std::vector<uint32_t> order = spatialOrder(origins);
   const long n = static_cast<long>(num_positions);
 #pragma omp parallel num_threads(threads)
   {
-    // Running sums at the first node of each ray: a cone's range sum is a difference of two.
-    std::vector<uint64_t> at_ray_q(N + 1), at_ray_n(N + 1);
+    std::vector<uint64_t> shadow(fan.shadowWords());
+    std::vector<uint64_t> q_at(circle ? M + 1 : 0);
+    std::vector<uint32_t> n_at(circle ? M + 1 : 0);
 #pragma omp for schedule(dynamic, 16)
     for (long i = 0; i < n; ++i) {
       const std::size_t k = order[static_cast<std::size_t>(i)];
@@ -352,28 +379,36 @@ void PoseScorer::scoreHeadings(const OccupancyView& occupancy, const GridView<co
         origin_n = 1;
       }
       frame.withContext(origin.cx, origin.cy, [&](const auto& ctx, auto& sum) {
-        auto snapshot = [&](int r) {
-          at_ray_q[static_cast<std::size_t>(r)] = sum.q;
-          at_ray_n[static_cast<std::size_t>(r)] = sum.n;
-        };
-        fan.walkCircle(ctx, sum, snapshot);
-        for (std::size_t h = 0; h < num_yaws; ++h) {
-          const BinRange c = cones[h];
-          const std::size_t a = static_cast<std::size_t>(c.first);
-          const std::size_t e = static_cast<std::size_t>(c.first + c.count);
-          auto cone = sum;
-          if (c.count >= nb) {
-            cone.q = at_ray_q[N];
-            cone.n = at_ray_n[N];
-          } else if (e <= N) {
-            cone.q = at_ray_q[e] - at_ray_q[a];
-            cone.n = at_ray_n[e] - at_ray_n[a];
-          } else {
-            cone.q = at_ray_q[N] - at_ray_q[a] + at_ray_q[e - N];
-            cone.n = at_ray_n[N] - at_ray_n[a] + at_ray_n[e - N];
+        if (!circle) {
+          for (std::size_t h = 0; h < num_yaws; ++h) {
+            auto cone = sum;
+            fan.forEachVisible(ctx, cones[h], shadow.data(), cone);
+            writeResult(out, row + h, cone.q + origin_q, static_cast<uint32_t>(cone.n + origin_n));
           }
-          fan.coneCorrections(ctx, c, cone);
-          writeResult(out, row + h, cone.q + origin_q, static_cast<uint32_t>(cone.n + origin_n));
+          return;
+        }
+        // Per-rank sums of the circle, then prefix sums: entry r sums ranks < r.
+        std::fill(q_at.begin(), q_at.end(), 0);
+        std::fill(n_at.begin(), n_at.end(), 0);
+        RankSums<std::decay_t<decltype(sum)>> per_rank{sum, q_at.data() + 1, n_at.data() + 1};
+        fan.forEachVisible(ctx, RankRange{0, M}, shadow.data(), per_rank);
+        for (uint32_t r = 1; r <= M; ++r) {
+          q_at[r] += q_at[r - 1];
+          n_at[r] += n_at[r - 1];
+        }
+        for (std::size_t h = 0; h < num_yaws; ++h) {
+          const RankRange c = cones[h];
+          const std::size_t a = c.first, e = static_cast<std::size_t>(c.first) + c.count;
+          uint64_t q;
+          uint64_t cnt;
+          if (e <= M) {
+            q = q_at[e] - q_at[a];
+            cnt = n_at[e] - n_at[a];
+          } else {
+            q = q_at[M] - q_at[a] + q_at[e - M];
+            cnt = static_cast<uint64_t>(n_at[M] - n_at[a]) + n_at[e - M];
+          }
+          writeResult(out, row + h, q + origin_q, static_cast<uint32_t>(cnt + origin_n));
         }
       });
     }

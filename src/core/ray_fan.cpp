@@ -10,191 +10,277 @@
 
 namespace segue {
 
+using ray_fan_detail::Offset;
+
 namespace {
 
 constexpr double kTwoPi = 6.283185307179586476925286766559;
 constexpr double kRangeSlackCells = 1e-6;
+constexpr double kConeSlackRad = 1e-9;
 
-struct Cell {
-  int16_t dx, dy;
-  bool operator==(const Cell& o) const { return dx == o.dx && dy == o.dy; }
-};
+int floorDiv(long a, long b) {  // b > 0
+  long q = a / b;
+  if ((a % b != 0) && (a < 0)) --q;
+  return static_cast<int>(q);
+}
+int ceilDiv(long a, long b) { return -floorDiv(-a, b); }
+
+//! Calls fn(x, y) for every cell whose closed square the segment from (0, 0) to (a, b) touches
+//! (both ends included). Worked out in the octant 0 <= B <= A and mapped back, so the result is
+//! exactly symmetric; column i covers x in [i - 1/2, i + 1/2] and the segment there spans
+//! y in [B (i - 1/2) / A, B (i + 1/2) / A], clipped to [0, A].
+template <class Fn>
+void forEachTouched(int a, int b, Fn&& fn) {
+  if (a == 0 && b == 0) {
+    fn(0, 0);
+    return;
+  }
+  long A = std::abs(a), B = std::abs(b);
+  const bool swapped = B > A;
+  if (swapped) std::swap(A, B);
+  const int sa = a < 0 ? -1 : 1, sb = b < 0 ? -1 : 1;
+  for (long i = 0; i <= A; ++i) {
+    const int jlo = i == 0 ? 0 : ceilDiv(B * (2 * i - 1) - A, 2 * A);
+    const int jhi = i == A ? static_cast<int>(B) : floorDiv(B * (2 * i + 1) + A, 2 * A);
+    for (int j = jlo; j <= jhi; ++j) {
+      const int u = static_cast<int>(i), v = j;
+      if (swapped) {
+        fn(sa * v, sb * u);
+      } else {
+        fn(sa * u, sb * v);
+      }
+    }
+  }
+}
+
+double bearingOf(int dx, int dy) {
+  double b = std::atan2(static_cast<double>(dy), static_cast<double>(dx));
+  if (b < 0.0) b += kTwoPi;
+  return b;
+}
 
 }  // namespace
 
-RayFan::RayFan(double max_range_cells, double min_range_cells)
-    : max_range_cells_(max_range_cells), min_range_cells_(min_range_cells) {
-  if (!std::isfinite(max_range_cells) || !(max_range_cells > 0.0) || max_range_cells > kMaxRangeCells) {
+
+
+std::vector<std::pair<int, int>> RayFan::touchedCells(int dx, int dy) {
+  std::vector<std::pair<int, int>> out;
+  forEachTouched(dx, dy, [&](int x, int y) { out.emplace_back(x, y); });
+  return out;
+}
+
+namespace {
+
+void checkRanges(double max_range_cells, double min_range_cells) {
+  if (!std::isfinite(max_range_cells) || !(max_range_cells > 0.0) || max_range_cells > RayFan::kMaxRangeCells) {
     throw std::invalid_argument("RayFan: max_range_cells must be in (0, " +
-                                std::to_string(static_cast<int>(kMaxRangeCells)) + "], got " +
+                                std::to_string(static_cast<int>(RayFan::kMaxRangeCells)) + "], got " +
                                 std::to_string(max_range_cells));
   }
   if (!std::isfinite(min_range_cells) || min_range_cells < 0.0 || min_range_cells > max_range_cells) {
     throw std::invalid_argument("RayFan: min_range_cells must be in [0, max_range_cells], got " +
                                 std::to_string(min_range_cells));
   }
-  const double R = max_range_cells;
-  // Bins: the owner ray stays within half a cell of any point up to R + 1 cells out.
-  const double min_bins = M_PI / std::asin(0.5 / (R + 1.0));
-  num_bins_ = 8 * static_cast<int>(std::ceil(min_bins / 8.0));
-  if (num_bins_ > static_cast<int>(kBinMask)) throw std::invalid_argument("RayFan: range too large");
-  bin_width_rad_ = kTwoPi / num_bins_;
-  const int N = num_bins_;
-
-  // Cells in range: owner bin (or -1) per offset, on a (2Rc+1)^2 lookup.
-  const int Rc = static_cast<int>(std::floor(R + kRangeSlackCells));
-  const int side = 2 * Rc + 1;
-  std::vector<int> owner(static_cast<std::size_t>(side) * side, -1);
-  auto at = [&](int dx, int dy) -> int& {
-    return owner[static_cast<std::size_t>(dy + Rc) * side + static_cast<std::size_t>(dx + Rc)];
-  };
-  std::vector<double> bin_max_dist(static_cast<std::size_t>(N), -1.0);
-  std::vector<int> bin_cells(static_cast<std::size_t>(N), 0);
-  for (int dy = -Rc; dy <= Rc; ++dy) {
-    for (int dx = -Rc; dx <= Rc; ++dx) {
-      if (dx == 0 && dy == 0) continue;
-      const double d = std::hypot(static_cast<double>(dx), static_cast<double>(dy));
-      if (d > R + kRangeSlackCells || d < min_range_cells - kRangeSlackCells) continue;
-      double bearing = std::atan2(static_cast<double>(dy), static_cast<double>(dx));
-      if (bearing < 0.0) bearing += kTwoPi;
-      int bin = static_cast<int>(std::floor(bearing / bin_width_rad_));
-      bin = std::min(std::max(bin, 0), N - 1);
-      at(dx, dy) = bin;
-      bin_max_dist[static_cast<std::size_t>(bin)] =
-          std::max(bin_max_dist[static_cast<std::size_t>(bin)], d);
-      ++bin_cells[static_cast<std::size_t>(bin)];
-      ++num_owned_;
-    }
-  }
-
-  // Trace each ray 4-connected from the origin's centre, as far as its last owned cell, and merge
-  // it into the trie along the path it shares with the previous ray.
-  std::vector<int32_t> parent;
-  first_node_.assign(static_cast<std::size_t>(N) + 1, 0);
-  prefix_begin_.assign(static_cast<std::size_t>(N) + 1, 0);
-  ray_box_.resize(static_cast<std::size_t>(N));
-  std::vector<Cell> prev_path, path;
-  std::vector<uint32_t> prev_nodes, nodes_of_ray;
-  std::vector<int32_t> owned_bin;  // per node, -1 if it owns nothing
-  for (int j = 0; j < N; ++j) {
-    path.clear();
-    const double theta = (j + 0.5) * bin_width_rad_;
-    const double ux = std::cos(theta), uy = std::sin(theta);
-    const int sx = ux > 0 ? 1 : -1, sy = uy > 0 ? 1 : -1;
-    const double tdx = 1.0 / std::fabs(ux), tdy = 1.0 / std::fabs(uy);
-    double tmx = 0.5 * tdx, tmy = 0.5 * tdy;
-    const double t_stop = bin_max_dist[static_cast<std::size_t>(j)] + 1.0;
-    int x = 0, y = 0, found = 0;
-    std::size_t last_owned = 0;
-    while (bin_max_dist[static_cast<std::size_t>(j)] >= 0.0) {
-      double t;
-      if (tmx < tmy) {
-        x += sx;
-        t = tmx;
-        tmx += tdx;
-      } else {
-        y += sy;
-        t = tmy;
-        tmy += tdy;
-      }
-      if (t > t_stop) break;
-      path.push_back({static_cast<int16_t>(x), static_cast<int16_t>(y)});
-      if (std::abs(x) <= Rc && std::abs(y) <= Rc && at(x, y) == j) {
-        ++found;
-        last_owned = path.size();
-      }
-    }
-    if (found != bin_cells[static_cast<std::size_t>(j)]) {
-      throw std::logic_error("RayFan: ray " + std::to_string(j) + " misses cells of its bin");
-    }
-    path.resize(last_owned);
-
-    std::size_t k = 0;
-    if (j > 0) {
-      while (k < path.size() && k < prev_path.size() && path[k] == prev_path[k]) ++k;
-    }
-    first_node_[static_cast<std::size_t>(j)] = static_cast<uint32_t>(skip_.size());
-    nodes_of_ray.assign(prev_nodes.begin(), prev_nodes.begin() + static_cast<std::ptrdiff_t>(k));
-    prefix_nodes_.insert(prefix_nodes_.end(), nodes_of_ray.begin(), nodes_of_ray.end());
-    prefix_begin_[static_cast<std::size_t>(j) + 1] = static_cast<uint32_t>(prefix_nodes_.size());
-    for (std::size_t d = k; d < path.size(); ++d) {
-      const uint32_t id = static_cast<uint32_t>(skip_.size());
-      parent.push_back(d == 0 ? -1 : static_cast<int32_t>(nodes_of_ray[d - 1]));
-      dx_.push_back(path[d].dx);
-      dy_.push_back(path[d].dy);
-      skip_.push_back(0);
-      owned_bin.push_back(-1);
-      nodes_of_ray.push_back(id);
-    }
-    Box box{0, 0, 0, 0};
-    for (std::size_t d = 0; d < path.size(); ++d) {
-      const Cell c = path[d];
-      box.min_dx = std::min(box.min_dx, c.dx);
-      box.max_dx = std::max(box.max_dx, c.dx);
-      box.min_dy = std::min(box.min_dy, c.dy);
-      box.max_dy = std::max(box.max_dy, c.dy);
-      if (at(c.dx, c.dy) == j) {
-        int32_t& ob = owned_bin[nodes_of_ray[d]];
-        if (ob != -1) throw std::logic_error("RayFan: a node is owned twice");
-        ob = j;
-      }
-    }
-    ray_box_[static_cast<std::size_t>(j)] = box;
-    prev_path.swap(path);
-    prev_nodes.swap(nodes_of_ray);
-  }
-  const std::size_t n = skip_.size();
-  first_node_[static_cast<std::size_t>(N)] = static_cast<uint32_t>(n);
-
-  // Creation order is a depth-first preorder (children in ray order); check it while computing
-  // each node's subtree end.
-  std::vector<uint32_t> stack;
-  for (std::size_t i = 0; i < n; ++i) {
-    const int32_t p = parent[i];
-    while (!stack.empty() && static_cast<int32_t>(stack.back()) != p) {
-      skip_[stack.back()] = static_cast<uint32_t>(i);
-      stack.pop_back();
-    }
-    if (p != -1 && stack.empty()) throw std::logic_error("RayFan: nodes are not in preorder");
-    stack.push_back(static_cast<uint32_t>(i));
-  }
-  for (uint32_t s : stack) skip_[s] = static_cast<uint32_t>(n);
-
-  meta_.resize(n);
-  uint16_t last_bin = 0;
-  std::size_t owned_nodes = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (owned_bin[i] >= 0) {
-      last_bin = static_cast<uint16_t>(owned_bin[i]);
-      meta_[i] = static_cast<uint16_t>(kOwnedBit | last_bin);
-      ++owned_nodes;
-    } else {
-      meta_[i] = last_bin;
-    }
-    reach_ = std::max({reach_, std::abs(static_cast<int>(dx_[i])), std::abs(static_cast<int>(dy_[i]))});
-  }
-  if (owned_nodes != num_owned_) throw std::logic_error("RayFan: owned cells and nodes disagree");
 }
 
-BinRange RayFan::binsForCone(double yaw_rad, double hfov_rad) const {
-  if (!(hfov_rad < kTwoPi - 1e-9)) return {0, num_bins_};
-  if (!(hfov_rad > 0.0)) return {0, 0};
-  double lo = std::remainder(yaw_rad, kTwoPi) - 0.5 * hfov_rad;
+//! Exact circular order of offsets by bearing from +x, counter-clockwise; collinear offsets
+//! (same ray) by distance.
+int quadrantOf(long x, long y) {
+  if (x > 0 && y >= 0) return 0;
+  if (x <= 0 && y > 0) return 1;
+  if (x < 0 && y <= 0) return 2;
+  return 3;
+}
+bool bearingBefore(long ax, long ay, long bx, long by) {  // strictly, ignoring distance
+  const int qa = quadrantOf(ax, ay), qb = quadrantOf(bx, by);
+  if (qa != qb) return qa < qb;
+  return ax * by - ay * bx > 0;
+}
+
+//! Step 1: the cells the sweep reads: every cell within max range + 1 of the origin (the
+//! origin excluded); those within [min range, max range] are counted.
+std::vector<Offset> cellsToSweep(double R, double Rmin) {
+  const int Rb = static_cast<int>(std::floor(R + 1.0));
+  std::vector<Offset> cells;
+  for (int dy = -Rb; dy <= Rb; ++dy) {
+    for (int dx = -Rb; dx <= Rb; ++dx) {
+      if (dx == 0 && dy == 0) continue;
+      const double d = std::hypot(static_cast<double>(dx), static_cast<double>(dy));
+      if (d > R + 1.0) continue;
+      cells.push_back({dx, dy, d <= R + kRangeSlackCells && d >= Rmin - kRangeSlackCells});
+    }
+  }
+  return cells;
+}
+
+//! Step 2: the distinct bearings of the counted cells in exact order: one representative
+//! direction (the nearest cell) per rank.
+std::vector<std::pair<int, int>> rankDirections(const std::vector<Offset>& cells) {
+  std::vector<std::pair<int, int>> dirs;
+  for (const Offset& c : cells) {
+    if (c.counted) dirs.emplace_back(c.dx, c.dy);
+  }
+  std::sort(dirs.begin(), dirs.end(), [](const std::pair<int, int>& p, const std::pair<int, int>& q) {
+    if (bearingBefore(p.first, p.second, q.first, q.second)) return true;
+    if (bearingBefore(q.first, q.second, p.first, p.second)) return false;
+    return p.first * p.first + p.second * p.second < q.first * q.first + q.second * q.second;
+  });
+  std::vector<std::pair<int, int>> unique;
+  for (const auto& d : dirs) {
+    if (!unique.empty() && !bearingBefore(unique.back().first, unique.back().second, d.first, d.second)) continue;
+    unique.push_back(d);
+  }
+  return unique;
+}
+
+}  // namespace
+
+RayFan::RayFan(double max_range_cells, double min_range_cells)
+    : max_range_cells_(max_range_cells), min_range_cells_(min_range_cells) {
+  checkRanges(max_range_cells, min_range_cells);
+  std::vector<Offset> cells = cellsToSweep(max_range_cells, min_range_cells);
+  const std::vector<std::pair<int, int>> dirs = rankDirections(cells);
+  num_ranks_ = static_cast<uint32_t>(dirs.size());
+  if (num_ranks_ >= (1u << 29)) throw std::invalid_argument("RayFan: range too large");
+  rank_bearing_.resize(dirs.size());
+  for (std::size_t r = 0; r < dirs.size(); ++r) rank_bearing_[r] = bearingOf(dirs[r].first, dirs[r].second);
+  std::vector<SweepCell> tables = ranksAndExtents(cells, dirs);
+  orderForSweep(cells, tables);
+}
+
+namespace {
+
+int ringOf(int dx, int dy) { return std::max(std::abs(dx), std::abs(dy)); }
+bool isCorner(int dx, int dy) { return std::abs(dx) == std::abs(dy); }
+
+}  // namespace
+
+//! Step 4: sweep order: by Chebyshev ring; in a ring, the diagonal corners last (their segments
+//! touch the two cells beside them in the same ring), the others by bearing; and the per-ring
+//! bearing bins that find a cone's window.
+void RayFan::orderForSweep(std::vector<Offset>& all, const std::vector<SweepCell>& tables) {
+  std::vector<uint32_t> order;
+  for (uint32_t i = 0; i < all.size(); ++i) {
+    if (tables[i].lo != kNoRank) order.push_back(i);  // an empty extent shades and counts nothing
+  }
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    const Offset& p = all[a];
+    const Offset& q = all[b];
+    const int rp = ringOf(p.dx, p.dy), rq = ringOf(q.dx, q.dy);
+    if (rp != rq) return rp < rq;
+    const bool cp = isCorner(p.dx, p.dy), cq = isCorner(q.dx, q.dy);
+    if (cp != cq) return cq;
+    return bearingBefore(p.dx, p.dy, q.dx, q.dy);
+  });
+  std::vector<Offset> cells(order.size());
+  cells_.resize(order.size());
+  for (std::size_t i = 0; i < order.size(); ++i) {
+    cells[i] = all[order[i]];
+    cells_[i] = tables[order[i]];
+  }
+  dx_.resize(cells.size());
+  dy_.resize(cells.size());
+  num_owned_ = 0;
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    num_owned_ += cells_[i].rank != kNoRank;
+    dx_[i] = static_cast<int16_t>(cells[i].dx);
+    dy_[i] = static_cast<int16_t>(cells[i].dy);
+    reach_ = std::max(reach_, ringOf(cells[i].dx, cells[i].dy));
+  }
+  for (uint32_t i = 0; i < cells.size();) {
+    const int k = ringOf(cells[i].dx, cells[i].dy);
+    Ring ring{i, i, i, std::atan(0.5 / (k - 0.5)) + 1e-9};
+    while (ring.end < cells.size() && ringOf(cells[ring.end].dx, cells[ring.end].dy) == k) {
+      if (!isCorner(cells[ring.end].dx, cells[ring.end].dy)) ring.corners = ring.end + 1;
+      ++ring.end;
+    }
+    // Bins: start[b] = first non-corner cell of the ring with bearing >= b * 2 pi / kRingBins.
+    uint32_t j = ring.begin;
+    for (int b = 0; b <= kRingBins; ++b) {
+      const double edge = b * (2 * kPiRad / kRingBins);
+      while (j < ring.corners && (b == kRingBins || bearingOf(cells[j].dx, cells[j].dy) < edge)) ++j;
+      ring_bins_.push_back(j);
+    }
+    rings_.push_back(ring);
+    i = ring.end;
+  }
+}
+
+//! Step 3: each cell's rank (counted cells) and the closed extent of its square as a circular
+//! range of ranks, with exact integer tests: rank direction v is in the extent when it lies
+//! between the square's two extreme corners, cross(u_first, v) >= 0 and cross(v, u_last) >= 0.
+std::vector<RayFan::SweepCell> RayFan::ranksAndExtents(const std::vector<Offset>& cells,
+                                                       const std::vector<std::pair<int, int>>& dirs) const {
+  const std::size_t n = cells.size();
+  const uint32_t M = num_ranks_;
+  std::vector<SweepCell> out(n, SweepCell{kNoRank, kNoRank, kNoRank});
+  auto find_rank = [&](long x, long y) {  // first rank not before (x, y), circularly
+    const auto it = std::lower_bound(dirs.begin(), dirs.end(), std::make_pair(0, 0),
+                                     [&](const std::pair<int, int>& d, const std::pair<int, int>&) {
+                                       return bearingBefore(d.first, d.second, x, y);
+                                     });
+    return static_cast<uint32_t>((it - dirs.begin()) % std::max<long>(M, 1));
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    const Offset& c = cells[i];
+    if (c.counted) out[i].rank = find_rank(c.dx, c.dy);
+    if (M == 0) continue;
+    // Corners in doubled coordinates; the extreme ones as seen from the origin.
+    long cx[4], cy[4];
+    for (int q = 0; q < 4; ++q) {
+      cx[q] = 2L * c.dx + ((q & 1) ? 1 : -1);
+      cy[q] = 2L * c.dy + ((q & 2) ? 1 : -1);
+    }
+    int first = 0, last = 0;
+    for (int q = 1; q < 4; ++q) {
+      if (cx[q] * cy[first] - cy[q] * cx[first] > 0) first = q;  // q is clockwise of first
+      if (cx[last] * cy[q] - cy[last] * cx[q] > 0) last = q;     // q is counter-clockwise of last
+    }
+    const long ux = cx[first], uy = cy[first], wx = cx[last], wy = cy[last];
+    auto inside = [&](uint32_t r) {
+      const long vx = dirs[r].first, vy = dirs[r].second;
+      return ux * vy - uy * vx >= 0 && vx * wy - vy * wx >= 0;
+    };
+    uint32_t lo = find_rank(ux, uy);
+    if (!inside(lo)) {
+      // bearingBefore is strict, so lo is the first rank at or after u's bearing; if it is not
+      // inside, no rank is.
+      continue;
+    }
+    uint32_t hi = lo;
+    for (uint32_t steps = 1; steps < M && inside((hi + 1) % M); ++steps) hi = (hi + 1) % M;
+    out[i].lo = lo;
+    out[i].hi = hi;
+  }
+  return out;
+}
+
+RankRange RayFan::ranksForCone(double yaw_rad, double hfov_rad) const {
+  if (!(hfov_rad < kTwoPi - 1e-9)) return {0, num_ranks_};
+  if (!(hfov_rad > 0.0) || num_ranks_ == 0) return {0, 0};
+  // Bearings in [lo, lo + hfov] (mod 2 pi), lo in [0, 2 pi).
+  double lo = std::remainder(yaw_rad, kTwoPi) - 0.5 * hfov_rad - kConeSlackRad;
   lo -= kTwoPi * std::floor(lo / kTwoPi);
-  const double a = std::ceil(lo / bin_width_rad_ - 0.5);
-  const double b = std::ceil((lo + hfov_rad) / bin_width_rad_ - 0.5);
-  long count = static_cast<long>(b - a);
-  count = std::min<long>(std::max<long>(count, 0), num_bins_);
-  long first = static_cast<long>(a) % num_bins_;
-  if (first < 0) first += num_bins_;
-  return {static_cast<int>(first), static_cast<int>(count)};
+  if (lo >= kTwoPi) lo = 0.0;
+  const double width = hfov_rad + 2 * kConeSlackRad;
+  const double hi = lo + width;
+  const auto b0 = rank_bearing_.begin();
+  const auto first = std::lower_bound(b0, rank_bearing_.end(), lo) - b0;
+  long count;
+  if (hi < kTwoPi) {
+    count = std::upper_bound(b0, rank_bearing_.end(), hi) - b0 - first;
+  } else {
+    count = (rank_bearing_.end() - b0 - first) + (std::upper_bound(b0, rank_bearing_.end(), hi - kTwoPi) - b0);
+  }
+  count = std::min<long>(std::max<long>(count, 0), num_ranks_);
+  return {static_cast<uint32_t>(first % num_ranks_), static_cast<uint32_t>(count)};
 }
 
 std::vector<int32_t> RayFan::linearOffsets(int width) const {
   if (width < 0 || static_cast<double>(width) * (reach_ + 1) > 2.0e9) {
     throw std::invalid_argument("RayFan::linearOffsets: grid too wide for 32-bit offsets");
   }
-  std::vector<int32_t> off(numNodes());
+  std::vector<int32_t> off(numCells());
   for (std::size_t i = 0; i < off.size(); ++i) {
     off[i] = static_cast<int32_t>(dy_[i]) * width + static_cast<int32_t>(dx_[i]);
   }

@@ -66,15 +66,12 @@ ViewOrigin viewOrigin(const OccupancyView& occupancy, const uint8_t* blocks, dou
 
 namespace {
 
-//! Marks visible owned cells (each cell has one owned node, so marks are additive).
+//! Marks the visible cells of the cone.
 struct MarkVisible {
-  const uint16_t* meta;
   uint8_t* mask;
-  void visit(uint32_t node, std::ptrdiff_t cell) const {
-    if (RayFan::isOwned(meta[node])) mask[cell] = 1;
+  void visit(uint32_t /*rank*/, uint32_t counted, std::ptrdiff_t cell) const {
+    mask[cell] |= static_cast<uint8_t>(counted);
   }
-  void add(std::ptrdiff_t cell) const { mask[cell] = 1; }
-  void remove(std::ptrdiff_t cell) const { mask[cell] = 0; }
 };
 
 }  // namespace
@@ -92,16 +89,18 @@ void computeViewMask(const OccupancyView& occupancy, const Pose2D& pose, const V
   const ViewOrigin origin = viewOrigin(occupancy, blocks.data(), pose.x_m, pose.y_m);
   if (!origin.valid) return;
   if (fan->originVisible()) mask[g.index(origin.cx, origin.cy)] = 1;
+  const std::vector<int32_t> offsets = fan->linearOffsets(g.width);
+  std::vector<uint64_t> shadow(fan->shadowWords());
   FanWalkContext ctx;
+  ctx.offsets = offsets.data();
   ctx.occupancy = occupancy.data();
   ctx.blocking = blocks.data();
   ctx.width = g.width;
   ctx.height = g.height;
   ctx.origin_cx = origin.cx;
   ctx.origin_cy = origin.cy;
-  const BinRange bins = fan->binsForCone(pose.yaw_rad, config.hfov_rad);
-  MarkVisible action{fan->nodeMeta(), mask};
-  fan->forEachVisible(ctx, bins, action);
+  MarkVisible action{mask};
+  fan->forEachVisible(ctx, fan->ranksForCone(pose.yaw_rad, config.hfov_rad), shadow.data(), action);
 }
 
 }  // namespace segue

@@ -1,6 +1,9 @@
 #include <pybind11/pybind11.h>
 
+#include <cstring>
+
 #include "bindings.hpp"
+#include "numpy_checks.hpp"
 #include "segue/core/grid.hpp"
 
 namespace segue::python {
@@ -34,6 +37,30 @@ void def_grid_bindings(py::module_& m) {
                ", resolution_m=" + std::to_string(g.resolution_m) + ", origin_x_m=" +
                std::to_string(g.origin_x_m) + ", origin_y_m=" + std::to_string(g.origin_y_m) + ")";
       });
+
+  m.def(
+      "seal_wall_gaps",
+      [](const py::handle& occupancy, int occupied_threshold) {
+        auto occ = require_array<int8_t>(occupancy, "occupancy", 2);
+        OccupancyConvention conv;
+        conv.occupied_threshold = occupied_threshold;
+        try {
+          conv.checkValid();
+        } catch (const std::invalid_argument& e) {
+          throw py::value_error(e.what());
+        }
+        const GridGeometry g{static_cast<int>(occ.shape(1)), static_cast<int>(occ.shape(0)), 1.0, 0.0, 0.0};
+        py::array_t<int8_t> out({occ.shape(0), occ.shape(1)});
+        {
+          py::gil_scoped_release release;
+          const std::vector<int8_t> sealed = sealWallGaps(OccupancyView(occ.data(), g), conv);
+          std::memcpy(out.mutable_data(), sealed.data(), sealed.size());
+        }
+        return out;
+      },
+      py::arg("occupancy"), py::arg("occupied_threshold") = 65,
+      "segue::sealWallGaps: a copy of int8 (H, W) occupancy in which every unknown cell with an "
+      "occupied 8-neighbour is occupied (100). ValueError on a bad array or threshold.");
 }
 
 }  // namespace segue::python

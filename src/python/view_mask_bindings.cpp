@@ -90,17 +90,17 @@ void def_view_mask_bindings(py::module_& m) {
       [](double max_range_cells, double min_range_cells) {
         const auto fan = RayFan::cached(max_range_cells, min_range_cells);
         py::dict d;
-        d["num_bins"] = fan->numBins();
-        d["bin_width_rad"] = fan->binWidthRad();
-        d["num_nodes"] = fan->numNodes();
+        d["num_ranks"] = fan->numRanks();
+        d["num_cells"] = fan->numCells();
         d["num_owned"] = fan->numOwned();
         d["reach_cells"] = fan->reachCells();
         return d;
       },
       py::arg("max_range_cells"), py::arg("min_range_cells") = 0.0,
-      "Facts about the precomputed ray fan for a range in cells: num_bins (bearing bins, one ray "
-      "each), bin_width_rad, num_nodes (trie nodes a 360-degree traversal may visit), num_owned "
-      "(cells covered, the origin excluded) and reach_cells (largest |dx| or |dy|).");
+      "Facts about the precomputed visibility sweep for a range in cells: num_ranks (distinct "
+      "bearings of the cells in range), num_cells (cells a 360-degree sweep may read, those up to "
+      "one cell past the range included), num_owned (cells covered, the origin excluded) and "
+      "reach_cells (largest |dx| or |dy|).");
 }
 
 }  // namespace segue::python

@@ -11,7 +11,7 @@
 
 namespace {
 
-using segue::BinRange;
+using segue::RankRange;
 using segue::GridGeometry;
 using segue::OccupancyView;
 using segue::Pose2D;
@@ -57,7 +57,12 @@ int countOf(const std::vector<uint8_t>& m) {
 
 double wrapAngle(double a) { return std::remainder(a, 2 * kPi); }
 
-TEST(RayFan, OwnsEveryCellInRangeExactlyOnce) {
+double bearingOf(int dx, int dy) {
+  double b = std::atan2(dy, dx);
+  return b < 0 ? b + 2 * kPi : b;
+}
+
+TEST(RayFan, CountsEveryCellInRangeExactlyOnce) {
   for (double R : {1.0, 2.5, 7.3, 30.0, 100.0}) {
     RayFan fan(R, 0.0);
     const int Rc = static_cast<int>(std::floor(R));
@@ -66,35 +71,36 @@ TEST(RayFan, OwnsEveryCellInRangeExactlyOnce) {
       for (int dx = -Rc; dx <= Rc; ++dx)
         if ((dx != 0 || dy != 0) && std::hypot(dx, dy) <= R + 1e-6) ++expected;
     EXPECT_EQ(fan.numOwned(), expected) << "R=" << R;
-    EXPECT_EQ(fan.numBins() % 8, 0);
-    EXPECT_LE((R + 1) * std::sin(fan.binWidthRad() / 2), 0.5);
-    // Each owned node sits in its own bin and within range; cells are owned once.
-    std::vector<int> seen(static_cast<std::size_t>((2 * Rc + 3) * (2 * Rc + 3)), 0);
+    // Each counted cell is in range, appears once, and its rank orders it by bearing.
+    std::vector<int> seen(static_cast<std::size_t>((2 * Rc + 5) * (2 * Rc + 5)), 0);
     std::size_t owned = 0;
-    for (std::size_t i = 0; i < fan.numNodes(); ++i) {
-      const uint16_t m = fan.nodeMeta()[i];
-      EXPECT_LE(fan.nodeSkip()[i], fan.numNodes());
-      EXPECT_GT(fan.nodeSkip()[i], i);
-      if (!(m & RayFan::kOwnedBit)) continue;
+    for (std::size_t i = 0; i < fan.numCells(); ++i) {
+      const int dx = fan.cellDx()[i], dy = fan.cellDy()[i];
+      ASSERT_LE(std::hypot(dx, dy), R + 1.0 + 1e-9);
+      const uint32_t r = fan.cellRank(i);
+      if (r == RayFan::kNoRank) {
+        EXPECT_GT(std::hypot(dx, dy), R);
+        continue;
+      }
       ++owned;
-      const int dx = fan.nodeDx()[i], dy = fan.nodeDy()[i];
-      ASSERT_LE(std::abs(dx), Rc);
-      ASSERT_LE(std::abs(dy), Rc);
-      EXPECT_LE(std::hypot(dx, dy), R + 1e-6);
-      double b = std::atan2(dy, dx);
-      if (b < 0) b += 2 * kPi;
-      EXPECT_EQ(static_cast<int>(b / fan.binWidthRad()), m & RayFan::kBinMask);
-      EXPECT_EQ(++seen[static_cast<std::size_t>((dy + Rc) * (2 * Rc + 3) + dx + Rc)], 1);
+      ASSERT_LT(r, fan.numRanks());
+      EXPECT_NEAR(fan.rankBearing(r), bearingOf(dx, dy), 1e-12);
+      EXPECT_EQ(++seen[static_cast<std::size_t>((dy + Rc + 2) * (2 * Rc + 5) + dx + Rc + 2)], 1);
+      // The cell's own bearing lies in its extent.
+      const auto ext = fan.cellExtent(i);
+      const uint32_t len = (ext.second + fan.numRanks() - ext.first) % fan.numRanks();
+      EXPECT_LE((r + fan.numRanks() - ext.first) % fan.numRanks(), len);
     }
     EXPECT_EQ(owned, expected);
+    for (uint32_t r = 1; r < fan.numRanks(); ++r) EXPECT_LT(fan.rankBearing(r - 1), fan.rankBearing(r));
   }
 }
 
-TEST(RayFan, MinRangeCellsAreNotOwned) {
+TEST(RayFan, MinRangeCellsAreNotCounted) {
   RayFan fan(10.0, 3.0);
-  for (std::size_t i = 0; i < fan.numNodes(); ++i) {
-    if (fan.nodeMeta()[i] & RayFan::kOwnedBit) {
-      EXPECT_GE(std::hypot(fan.nodeDx()[i], fan.nodeDy()[i]), 3.0 - 1e-6);
+  for (std::size_t i = 0; i < fan.numCells(); ++i) {
+    if (fan.cellRank(i) != RayFan::kNoRank) {
+      EXPECT_GE(std::hypot(fan.cellDx()[i], fan.cellDy()[i]), 3.0 - 1e-6);
     }
   }
   EXPECT_FALSE(fan.originVisible());
@@ -103,28 +109,117 @@ TEST(RayFan, MinRangeCellsAreNotOwned) {
   EXPECT_THROW(RayFan(std::nan(""), 0.0), std::invalid_argument);
 }
 
-TEST(RayFan, ConeBinsFollowTheBinCentres) {
+TEST(RayFan, ConeRanksFollowTheBearings) {
   RayFan fan(100.0, 0.0);
-  const int N = fan.numBins();
-  const double D = fan.binWidthRad();
+  const uint32_t M = fan.numRanks();
   for (double yaw : {0.0, 0.3, kPi, -kPi, 3.0, -2.0, 100.0}) {
     for (double hfov : {0.01, kPi / 2, 3.0, 2 * kPi - 0.01}) {
-      const BinRange r = fan.binsForCone(yaw, hfov);
-      EXPECT_NEAR(r.count, hfov / D, 1.0);
-      for (int j = 0; j < N; ++j) {
-        const double centre = (j + 0.5) * D;
-        const double off = wrapAngle(centre - yaw);
-        if (std::fabs(off) < hfov / 2 - 1e-9) {
-          EXPECT_TRUE(fan.binInRange(j, r)) << yaw << " " << hfov;
-        }
-        if (std::fabs(off) > hfov / 2 + 1e-9) {
-          EXPECT_FALSE(fan.binInRange(j, r)) << yaw << " " << hfov;
-        }
+      const RankRange r = fan.ranksForCone(yaw, hfov);
+      for (uint32_t j = 0; j < M; ++j) {
+        const double off = std::fabs(wrapAngle(fan.rankBearing(j) - yaw));
+        if (off < hfov / 2 - 1e-8) EXPECT_TRUE(fan.rankInRange(j, r)) << yaw << " " << hfov;
+        if (off > hfov / 2 + 1e-8) EXPECT_FALSE(fan.rankInRange(j, r)) << yaw << " " << hfov;
       }
     }
   }
-  EXPECT_EQ(fan.binsForCone(1.0, 2 * kPi).count, N);
-  EXPECT_EQ(fan.binsForCone(kPi, kPi / 2).first, fan.binsForCone(-kPi, kPi / 2).first);
+  EXPECT_EQ(fan.ranksForCone(1.0, 2 * kPi).count, M);
+  EXPECT_EQ(fan.ranksForCone(kPi, kPi / 2).first, fan.ranksForCone(-kPi, kPi / 2).first);
+}
+
+//! The exact rule, by brute force: no cell of S(target) but the target and the origin blocks.
+bool exactlyVisible(const TestGrid& grid, const std::vector<uint8_t>& blocks, int ox, int oy, int tx, int ty) {
+  for (const auto& c : RayFan::touchedCells(tx - ox, ty - oy)) {
+    if ((c.first == 0 && c.second == 0) || (c.first == tx - ox && c.second == ty - oy)) continue;
+    const int x = ox + c.first, y = oy + c.second;
+    if (!grid.geometry.contains(x, y) || blocks[grid.geometry.index(x, y)]) return false;
+  }
+  return true;
+}
+
+TEST(ViewMask, EqualsTheExactRuleOnClutteredMaps) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 30; ++trial) {
+    TestGrid grid(57, 49, 0.1);
+    const double occupied = 0.01 + 0.14 * u(rng), unknown = 0.02 + 0.28 * u(rng);
+    for (auto& v : grid.data) {
+      const double p = u(rng);
+      v = p < occupied ? 100 : (p < occupied + unknown ? -1 : 0);
+    }
+    const int ox = static_cast<int>(rng() % 57), oy = static_cast<int>(rng() % 49);
+    grid.set(ox, oy, 0);
+    ViewMaskConfig c;
+    c.max_range_m = 1.0 + 3.0 * u(rng);
+    c.hfov_rad = trial % 3 == 0 ? 2 * kPi : (kPi / 3) + (5 * kPi / 3) * u(rng);
+    c.unknown_is_transparent = trial % 2 == 0;
+    const double yaw = 7 * u(rng) - 3.5;
+    const auto m = grid.mask(grid.at(ox, oy, yaw), c);
+    const auto table = c.blockingTable();
+    std::vector<uint8_t> blocks(grid.data.size());
+    for (std::size_t i = 0; i < blocks.size(); ++i) blocks[i] = table[static_cast<uint8_t>(grid.data[i])];
+    for (int ty = 0; ty < 49; ++ty) {
+      for (int tx = 0; tx < 57; ++tx) {
+        const int dx = tx - ox, dy = ty - oy;
+        bool expected = dx == 0 && dy == 0;
+        if (!expected && std::hypot(dx, dy) <= c.max_range_m / 0.1 + 1e-6) {
+          const double off = std::fabs(wrapAngle(std::atan2(dy, dx) - yaw));
+          if (c.hfov_rad < 2 * kPi && std::fabs(off - c.hfov_rad / 2) < 1e-7) continue;  // edge
+          expected = (c.hfov_rad >= 2 * kPi || off <= c.hfov_rad / 2) && exactlyVisible(grid, blocks, ox, oy, tx, ty);
+        }
+        EXPECT_EQ(grid.visible(m, tx, ty), expected) << trial << ": " << ox << "," << oy << " -> " << tx << "," << ty;
+      }
+    }
+  }
+}
+
+TEST(ViewMask, ADiagonalIsBlockedFromEitherSide) {
+  // The case: from (2, 2) facing 45 degrees, a single occupied cell touching the
+  // diagonal at a corner, on either side of it, hides the diagonal behind it.
+  for (int side = 0; side < 2; ++side) {
+    TestGrid grid(16, 16);
+    grid.set(side ? 4 : 3, side ? 3 : 4, 100);
+    ViewMaskConfig c;
+    c.max_range_m = 20.0;
+    const auto m = grid.mask(grid.at(2, 2, kPi / 4), c);
+    EXPECT_TRUE(grid.visible(m, 3, 3));
+    for (int k = 4; k <= 13; ++k) EXPECT_FALSE(grid.visible(m, k, k)) << side << " " << k;
+  }
+}
+
+TEST(ViewMask, MirroredMapsGiveMirroredMasks) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int trial = 0; trial < 20; ++trial) {
+    const int n = 41;
+    TestGrid grid(n, n, 0.1), flipped(n, n, 0.1), transposed(n, n, 0.1);
+    for (int y = 0; y < n; ++y) {
+      for (int x = 0; x < n; ++x) {
+        const int8_t v = u(rng) < 0.12 ? 100 : 0;
+        grid.set(x, y, v);
+        flipped.set(x, n - 1 - y, v);
+        transposed.set(y, x, v);
+      }
+    }
+    const int ox = 5 + static_cast<int>(rng() % 31), oy = 5 + static_cast<int>(rng() % 31);
+    grid.set(ox, oy, 0);
+    flipped.set(ox, n - 1 - oy, 0);
+    transposed.set(oy, ox, 0);
+    ViewMaskConfig c;
+    c.max_range_m = 2.0;
+    c.hfov_rad = trial % 2 ? 2 * kPi : 2.0;
+    const double yaw = 6 * u(rng) - 3;
+    const auto m = grid.mask(grid.at(ox, oy, yaw), c);
+    const auto mf = flipped.mask(flipped.at(ox, n - 1 - oy, -yaw), c);
+    const auto mt = transposed.mask(transposed.at(oy, ox, kPi / 2 - yaw), c);
+    for (int y = 0; y < n; ++y) {
+      for (int x = 0; x < n; ++x) {
+        EXPECT_EQ(grid.visible(m, x, y), flipped.visible(mf, x, n - 1 - y)) << trial;
+        const double off = std::fabs(wrapAngle(std::atan2(y - oy, x - ox) - yaw));
+        if (std::fabs(off - c.hfov_rad / 2) < 1e-7) continue;  // the transposed yaw rounds
+        EXPECT_EQ(grid.visible(m, x, y), transposed.visible(mt, y, x)) << trial;
+      }
+    }
+  }
 }
 
 TEST(ViewMask, EmptyMapFullCircleSeesEveryCellInRange) {
@@ -140,15 +235,15 @@ TEST(ViewMask, EmptyMapFullCircleSeesEveryCellInRange) {
 }
 
 TEST(ViewMask, NoCellInTheConeIsMissedAtMaxRange) {
-  // 5 m at 0.05 m: the benchmark's range. Every cell whose centre bearing is inside the cone by
-  // more than half a bin must be visible on an empty map; none outside by more than half a bin.
+  // 5 m at 0.05 m: the benchmark's range. Every cell whose centre bearing is inside the cone
+  // must be visible on an empty map; none outside.
   TestGrid grid(221, 221, 0.05);
   ViewMaskConfig c;
   c.hfov_rad = kPi / 2;
   c.max_range_m = 5.0;
   for (double yaw : {0.0, 0.7, kPi, -2.5}) {
     const auto m = grid.mask(grid.at(110, 110, yaw), c);
-    const double half_bin = c.fanFor(0.05)->binWidthRad() / 2;
+    const double half_bin = 1e-8;
     int inside = 0;
     for (int cy = 0; cy < 221; ++cy) {
       for (int cx = 0; cx < 221; ++cx) {
@@ -169,7 +264,7 @@ TEST(ViewMask, NoCellInTheConeIsMissedAtMaxRange) {
         }
       }
     }
-    EXPECT_GT(inside, 7700);  // the cone holds about pi * 100^2 / 4 = 7854 cells
+    EXPECT_GT(inside, 7800);  // the cone holds about pi * 100^2 / 4 = 7854 cells
   }
 }
 
@@ -262,7 +357,7 @@ TEST(ViewMask, FieldOfViewAcrossTheSeam) {
   EXPECT_TRUE(grid.visible(west, 10, 25));   // bearing above the seam
   EXPECT_TRUE(grid.visible(west, 10, 15));   // bearing below the seam
   EXPECT_FALSE(grid.visible(west, 30, 20));  // ahead of the camera's back
-  const double half_bin = c.fanFor(0.1)->binWidthRad() / 2;
+  const double half_bin = 1e-8;
   int n_west = 0;
   for (int cy = 0; cy < 41; ++cy) {
     for (int cx = 0; cx < 41; ++cx) {
@@ -275,11 +370,13 @@ TEST(ViewMask, FieldOfViewAcrossTheSeam) {
       }
     }
   }
-  // Looking east on the mirrored map sees as many cells, give or take the cone-edge cells.
+  // Looking east on the mirrored map sees the mirrored cells.
   TestGrid mirrored(41, 41, 0.1);
   mirrored.set(35, 20, 100);
-  const int n_east = countOf(mirrored.mask(mirrored.at(20, 20, 0.0), c));
-  EXPECT_NEAR(n_west + 1, n_east, 4);
+  const auto east = mirrored.mask(mirrored.at(20, 20, 0.0), c);
+  EXPECT_EQ(n_west + 1, countOf(east));
+  for (int cy = 0; cy < 41; ++cy)
+    for (int cx = 0; cx < 41; ++cx) EXPECT_EQ(grid.visible(west, cx, cy), mirrored.visible(east, 40 - cx, cy));
 }
 
 TEST(ViewMask, NoLeakThroughAThinDiagonalWall) {
@@ -376,7 +473,7 @@ TEST(RayFan, TinyAndHugeRanges) {
   TestGrid grid(5, 5, 1.0);
   ViewMaskConfig c = config360(0.4);
   EXPECT_EQ(countOf(grid.mask(grid.at(2, 2), c)), 1);
-  EXPECT_EQ(RayFan(0.4, 0.0).numNodes(), 0u);
+  EXPECT_EQ(RayFan(0.4, 0.0).numOwned(), 0u);
   EXPECT_THROW(RayFan(RayFan::kMaxRangeCells + 1, 0.0), std::invalid_argument);
   c.max_range_m = 2000.0;
   EXPECT_THROW(grid.mask(grid.at(2, 2), c), std::invalid_argument);

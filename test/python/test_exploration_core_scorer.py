@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 from explore_doubles import ref_view_mask, room_grid
 
-from segue.exploration.scores import CoreScorer, ViewSettings, core_scorer_factory, seal_wall_gaps
+from segue.core import seal_wall_gaps
+from segue.exploration.scores import CoreScorer, ViewSettings, core_scorer_factory
 from segue.exploration.strategies import make_strategy
 from segue.exploration.types import Done, ExplorationInput, Goal
 

@@ -7,7 +7,7 @@ from explore_doubles import RefPoseScorer, ref_scorer_factory, room_grid
 from segue.config import ConfigError
 from segue.exploration.reachability import ReachabilityConfig
 from segue.exploration.rrg_nbv import RrgNbvConfig, RrgNbvStrategy, segments_clear
-from segue.exploration.scores import SCORE_SOURCES, ViewSettings, seal_wall_gaps
+from segue.exploration.scores import SCORE_SOURCES, ViewSettings
 from segue.exploration.segue_strategy import SegueConfig, SegueStrategy
 from segue.exploration.strategies import STRATEGIES, make_strategy
 from segue.exploration.types import Blacklist, Done, ExplorationInput, Goal
@@ -279,6 +279,7 @@ def test_rrg_replans_only_when_its_goal_is_walled_off():
 def test_seal_wall_gaps():
     """Unknown cells next to an occupied cell block the core scorer's rays; a gap in a wall no
     longer leaks into the unknown behind it, a doorway stays open."""
+    from segue.core import seal_wall_gaps
     from segue.exploration.scores import CoreScorer
     from segue.grid import FREE, OCCUPIED, UNKNOWN
 

@@ -10,7 +10,7 @@ from hypothesis.extra.numpy import arrays
 
 from segue import core
 from segue.grid import GridGeometry, OccupancyGrid
-from segue.reference.view_mask import score_from_mask, score_numpy
+from segue.testing.view_mask import score_from_mask, score_numpy
 
 SETTINGS = settings(
     derandomize=True, max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow]
@@ -123,25 +123,17 @@ def test_results_do_not_depend_on_the_thread_count():
     assert (results[0].count > 0).sum() > 100
 
 
-@pytest.mark.parametrize(("snap", "count_tol"), [(True, 0.02), (False, 0.06)])
-def test_scores_track_the_straight_line_reference(snap, count_tol):
-    """Against the numpy straight-line reference on a cluttered map only grazed cells differ
-    (with the pose snapped as in C++; measured 0.7-0.8% of the counts on average), plus the
-    snapping itself at the exact pose (measured 2-3%); mean scores differ by about 0.001."""
+def test_scores_equal_the_exact_reference():
+    """The view mask is exact, so counts equal the numpy straight-segment reference's, and means
+    agree to the fixed-point quantum (2^-24 per cell), on a cluttered map."""
     occupancy, score, converged = _scene(3)
-    poses = _poses(occupancy, 40, 4)
+    poses = _poses(occupancy, 30, 4)
     config = core.PoseScorerConfig()
     fast = core.PoseScorer(config).score(occupancy, score, converged, poses)
-    ref = np.array(
-        [
-            score_numpy(occupancy, score, converged, p, config.view, snap_to_cell_centre=snap)
-            for p in poses
-        ]
-    )
-    seen = ref[:, 1] > 50
-    assert seen.sum() > 10
-    assert np.abs(fast.count[seen] / ref[seen, 1] - 1).mean() < count_tol
-    assert np.abs(fast.mean[seen] - ref[seen, 0]).mean() < 0.005
+    ref = np.array([score_numpy(occupancy, score, converged, p, config.view) for p in poses])
+    assert (ref[:, 1] > 50).sum() > 10
+    np.testing.assert_array_equal(fast.count, ref[:, 1].astype(int))
+    np.testing.assert_allclose(fast.mean, ref[:, 0], atol=1e-5)
 
 
 def test_one_scorer_serves_concurrent_threads():

@@ -1,16 +1,13 @@
-"""The C++ view mask against the plain straight-line reference, on random maps (hypothesis).
+"""The C++ view mask against the exact straight-segment reference (segue.testing.view_mask).
 
-Tolerance (documented in segue.core and include/segue/core/ray_fan.hpp): the C++ core snaps the
-pose to its cell's centre and decides each cell along a straight ray that stays within half a
-cell of the line to the cell's centre, at its bearing bin's centre. Against the reference with
-the same snapped pose, a cell may therefore differ only if
-
-* some blocking or off-map cell (not the target, not the pose's cell) has a corner within half a
-  cell of the segment from the pose to the target's centre: the line "just grazes" it; or
-* its bearing lies within half a bin (``bin_width_rad / 2``) of a cone edge.
-
-Against the reference at the exact (unsnapped) pose, the snapping adds up to 0.71 cells to both
-bounds, and the same distance to the range bounds.
+The rule: from the centre of the pose's cell, a cell is visible when the segment to its centre
+touches no blocking cell other than itself, cells being closed squares (corners included: a
+segment through a grid vertex touches all four cells around it). The C++ core computes this
+rule exactly, so masks must be equal, except only for cells whose bearing lies within 1e-7 rad of
+a cone edge (the C++ cone allows 1e-9 rad of slack, the reference none, and libm and numpy may
+round atan2 differently there). Checked on hypothesis-drawn maps, including cluttered ones
+(occupied density 0.01-0.15, unknown density 0.02-0.30), several resolutions and fields of view
+60-360 degrees, as mean and worst Jaccard index and cell by cell; and under mirrors of the map.
 """
 from __future__ import annotations
 
@@ -25,13 +22,9 @@ from hypothesis.extra.numpy import arrays
 from segue import core
 from segue.config import ConfigError
 from segue.grid import GridGeometry, OccupancyGrid, load_map_server
-from segue.reference.view_mask import (
-    blocking_mask,
-    view_mask_numpy,
-    view_mask_reference,
-)
+from segue.testing.view_mask import touched_cells, view_mask_numpy, view_mask_reference
 
-SNAP_SLACK_CELLS = math.sqrt(0.5) + 1e-9  # a pose moves at most this far when snapped
+EDGE_SLACK_RAD = 1e-7
 SETTINGS = settings(
     derandomize=True,
     max_examples=120,
@@ -40,53 +33,23 @@ SETTINGS = settings(
 )
 
 
-def _dist_point_segment(px, py, ax, ay, bx, by) -> float:
-    vx, vy = bx - ax, by - ay
-    t = ((px - ax) * vx + (py - ay) * vy) / (vx * vx + vy * vy)
-    t = min(1.0, max(0.0, t))
-    return math.hypot(ax + t * vx - px, ay + t * vy - py)
-
-
-def tolerated(occupancy, pose, config, cell, slack_cells: float) -> bool:
-    """Whether a mismatch at ``cell`` (cx, cy) is within the documented tolerance.
-
-    slack_cells: 0 against the snapped reference, SNAP_SLACK_CELLS against the exact one.
-    """
+def near_cone_edge(occupancy, pose, config) -> np.ndarray:
+    """bool (H, W): cells whose bearing from the pose's cell centre lies within EDGE_SLACK_RAD
+    of a cone edge (where the two implementations may round differently)."""
     g = occupancy.geometry
-    res = g.resolution_m
-    su, sv = (pose[0] - g.origin_x_m) / res, (pose[1] - g.origin_y_m) / res
-    pcx, pcy = math.floor(su), math.floor(sv)
-    if slack_cells == 0:
-        su, sv = pcx + 0.5, pcy + 0.5
-    cx, cy = cell
-    qx, qy = cx + 0.5, cy + 0.5
-    d = math.hypot(qx - su, qy - sv)
-    fan = core.ray_fan_info(config.max_range_m / res, config.min_range_m / res)
-    # Range bounds (only moved by snapping).
-    if slack_cells and (
-        abs(d - config.max_range_m / res) <= slack_cells
-        or abs(d - config.min_range_m / res) <= slack_cells
-    ):
-        return True
-    # Cone edges.
-    if config.hfov_rad < 2 * math.pi - 1e-9 and d > 0:
-        off = math.remainder(math.atan2(qy - sv, qx - su) - pose[2], 2 * math.pi)
-        edge = abs(abs(off) - config.hfov_rad / 2)
-        if edge <= fan["bin_width_rad"] / 2 + math.asin(min(1.0, slack_cells / d)) + 1e-9:
-            return True
-    # Grazing: a corner of a blocking or off-map cell near the segment.
-    blocking = blocking_mask(occupancy, config)
-    limit = 0.5 + slack_cells
-    for j in range(min(pcy, cy) - 2, max(pcy, cy) + 3):
-        for i in range(min(pcx, cx) - 2, max(pcx, cx) + 3):
-            if (i, j) in ((cx, cy), (pcx, pcy)):
-                continue
-            if 0 <= i < g.width and 0 <= j < g.height and not blocking[j, i]:
-                continue
-            for a, b in ((i, j), (i + 1, j), (i, j + 1), (i + 1, j + 1)):
-                if _dist_point_segment(a, b, su, sv, qx, qy) < limit:
-                    return True
-    return False
+    if config.hfov_rad >= 2 * math.pi - 1e-9:
+        return np.zeros(g.shape, dtype=bool)
+    pcx = math.floor((pose[0] - g.origin_x_m) / g.resolution_m)
+    pcy = math.floor((pose[1] - g.origin_y_m) / g.resolution_m)
+    ys, xs = np.mgrid[0 : g.height, 0 : g.width]
+    off = np.abs(np.remainder(np.arctan2(ys - pcy, xs - pcx) - pose[2] + math.pi, 2 * math.pi)
+                 - math.pi)
+    return np.abs(off - config.hfov_rad / 2) < EDGE_SLACK_RAD
+
+
+def jaccard(a: np.ndarray, b: np.ndarray) -> float:
+    union = (a | b).sum()
+    return 1.0 if union == 0 else float((a & b).sum() / union)
 
 
 @st.composite
@@ -118,45 +81,138 @@ def scenes(draw):
     return occupancy, pose, config
 
 
-def _mismatches(a: np.ndarray, b: np.ndarray):
-    return [(int(cx), int(cy)) for cy, cx in zip(*np.nonzero(a ^ b))]
+@st.composite
+def cluttered_scenes(draw):
+    """Cluttered maps as the issue asks: occupied density 0.01-0.15, unknown density 0.02-0.30,
+    resolutions 0.05-0.2 m, fields of view 60-360 degrees, ranges up to 25 cells; the pose on a
+    free cell."""
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    size = draw(st.integers(20, 56))
+    occupied = draw(st.floats(0.01, 0.15))
+    unknown = draw(st.floats(0.02, 0.30))
+    p = rng.uniform(size=(size, size))
+    data = np.where(p < occupied, 100, np.where(p < occupied + unknown, -1, 0)).astype(np.int8)
+    resolution = draw(st.sampled_from([0.05, 0.1, 0.2]))
+    geometry = GridGeometry(size, size, resolution, -0.4, 0.3)
+    cx, cy = (int(v) for v in rng.integers(0, size, 2))
+    data[cy, cx] = 0
+    occupancy = OccupancyGrid(data, geometry)
+    x, y = geometry.cell_center(cx, cy)
+    jitter = rng.uniform(-0.45, 0.45, 2) * resolution
+    pose = (float(x + jitter[0]), float(y + jitter[1]), float(rng.uniform(-4, 4)))
+    config = core.ViewMaskConfig(
+        hfov_rad=math.radians(draw(st.sampled_from([60, 90, 110, 180, 270, 360]))),
+        max_range_m=draw(st.floats(3.0, 25.0)) * resolution,
+        unknown_is_transparent=draw(st.booleans()),
+    )
+    return occupancy, pose, config
 
 
 @SETTINGS
 @given(scenes())
-def test_cpp_mask_equals_snapped_reference_but_for_grazed_cells(scene):
-    occupancy, pose, config = scene
-    mask = core.view_mask(occupancy, pose, config)
-    ref = view_mask_reference(occupancy, pose, config, snap_to_cell_centre=True)
-    assert mask.dtype == bool and mask.shape == occupancy.geometry.shape
-    for cell in _mismatches(mask, ref):
-        assert tolerated(occupancy, pose, config, cell, 0.0), (cell, pose, config)
-
-
-@SETTINGS
-@given(scenes())
-def test_cpp_mask_equals_exact_reference_within_the_snap(scene):
+def test_cpp_mask_equals_the_exact_reference(scene):
     occupancy, pose, config = scene
     mask = core.view_mask(occupancy, pose, config)
     ref = view_mask_reference(occupancy, pose, config)
-    for cell in _mismatches(mask, ref):
-        assert tolerated(occupancy, pose, config, cell, SNAP_SLACK_CELLS), (cell, pose, config)
+    assert mask.dtype == bool and mask.shape == occupancy.geometry.shape
+    differ = (mask ^ ref) & ~near_cone_edge(occupancy, pose, config)
+    assert not differ.any(), (list(zip(*np.nonzero(differ))), pose, config)
 
 
 @SETTINGS
-@given(scenes(), st.booleans())
-def test_numpy_implementation_equals_reference(scene, snap):
+@given(scenes())
+def test_numpy_implementation_equals_reference(scene):
     occupancy, pose, config = scene
-    ref = view_mask_reference(occupancy, pose, config, snap_to_cell_centre=snap)
-    vec = view_mask_numpy(occupancy, pose, config, snap_to_cell_centre=snap)
+    ref = view_mask_reference(occupancy, pose, config)
+    vec = view_mask_numpy(occupancy, pose, config)
+    differ = (ref ^ vec) & ~near_cone_edge(occupancy, pose, config)
+    assert not differ.any(), (list(zip(*np.nonzero(differ))), pose, config)
+
+
+_JACCARDS: list = []
+
+
+@settings(derandomize=True, max_examples=150, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(cluttered_scenes())
+def test_cluttered_maps_jaccard_per_scene(scene):
+    occupancy, pose, config = scene
+    mask = core.view_mask(occupancy, pose, config)
+    ref = view_mask_numpy(occupancy, pose, config)
+    edge = near_cone_edge(occupancy, pose, config)
+    _JACCARDS.append(jaccard(mask & ~edge, ref & ~edge))
+    assert _JACCARDS[-1] >= 0.9
+
+
+def test_cluttered_maps_mean_and_worst_jaccard():
+    """The issue's targets, on a fixed sample of cluttered scenes: mean >= 0.97, worst >= 0.9
+    (exactness makes both 1.0)."""
+    rng = np.random.default_rng(99)
+    values = []
+    for _ in range(60):
+        size = int(rng.integers(24, 64))
+        occupied, unknown = rng.uniform(0.01, 0.15), rng.uniform(0.02, 0.30)
+        p = rng.uniform(size=(size, size))
+        data = np.where(p < occupied, 100, np.where(p < occupied + unknown, -1, 0)).astype(np.int8)
+        res = float(rng.choice([0.05, 0.1, 0.2]))
+        occ = OccupancyGrid(data, GridGeometry(size, size, res))
+        cx, cy = (int(v) for v in rng.integers(0, size, 2))
+        occ.data[cy, cx] = 0
+        x, y = occ.geometry.cell_center(cx, cy)
+        pose = (float(x), float(y), float(rng.uniform(-4, 4)))
+        config = core.ViewMaskConfig(hfov_rad=math.radians(float(rng.uniform(60, 360))),
+                                     max_range_m=float(rng.uniform(5, 30)) * res,
+                                     unknown_is_transparent=bool(rng.integers(2)))
+        edge = near_cone_edge(occ, pose, config)
+        mask = core.view_mask(occ, pose, config) & ~edge
+        values.append(jaccard(mask, view_mask_numpy(occ, pose, config) & ~edge))
+    assert np.mean(values) >= 0.97 and min(values) >= 0.9
+    assert min(values) == 1.0  # exact
+
+
+@SETTINGS
+@given(cluttered_scenes(), st.sampled_from(["flip_x", "flip_y", "transpose"]))
+def test_mirrored_map_gives_the_mirrored_mask(scene, mirror):
+    occupancy, pose, config = scene
     g = occupancy.geometry
-    for cx, cy in _mismatches(ref, vec):  # only libm-vs-numpy rounding exactly on a cone edge
-        u = (pose[0] - g.origin_x_m) / g.resolution_m
-        v = (pose[1] - g.origin_y_m) / g.resolution_m
-        if snap:
-            u, v = math.floor(u) + 0.5, math.floor(v) + 0.5
-        off = math.remainder(math.atan2(cy + 0.5 - v, cx + 0.5 - u) - pose[2], 2 * math.pi)
-        assert abs(abs(off) - config.hfov_rad / 2) < 1e-9, ((cx, cy), pose, config)
+    pcx = math.floor((pose[0] - g.origin_x_m) / g.resolution_m)
+    pcy = math.floor((pose[1] - g.origin_y_m) / g.resolution_m)
+    if mirror == "flip_x":
+        data, cell, yaw = occupancy.data[:, ::-1], (g.width - 1 - pcx, pcy), math.pi - pose[2]
+    elif mirror == "flip_y":
+        data, cell, yaw = occupancy.data[::-1, :], (pcx, g.height - 1 - pcy), -pose[2]
+    else:
+        data, cell, yaw = occupancy.data.T, (pcy, pcx), math.pi / 2 - pose[2]
+    mirrored = OccupancyGrid(np.ascontiguousarray(data), g)
+    x, y = g.cell_center(*cell)
+    mask = core.view_mask(occupancy, pose, config)
+    other = core.view_mask(mirrored, (float(x), float(y), yaw), config)
+    back = {"flip_x": other[:, ::-1], "flip_y": other[::-1, :], "transpose": other.T}[mirror]
+    edge = near_cone_edge(occupancy, pose, config)
+    assert np.array_equal(mask & ~edge, back & ~edge)
+
+
+def test_a_corner_touch_blocks_from_either_side_of_a_diagonal():
+    """The issue's case: from (2, 2) facing 45 degrees, (3, 4) and (4, 3) each hide (4, 4) to
+    (13, 13): the diagonal passes through a corner of each."""
+    for wall in ((3, 4), (4, 3)):
+        data = np.zeros((16, 16), np.int8)
+        data[wall[1], wall[0]] = 100
+        occ = OccupancyGrid(data, GridGeometry(16, 16, 1.0))
+        mask = core.view_mask(occ, (2.5, 2.5, math.pi / 4), core.ViewMaskConfig(max_range_m=20.0))
+        assert mask[3, 3] and mask[wall[1], wall[0]]
+        assert not any(mask[k, k] for k in range(4, 14)), wall
+
+
+def test_touched_cells_are_the_closed_squares_the_segment_meets():
+    assert set(touched_cells(2, 0)) == {(0, 0), (1, 0), (2, 0)}
+    assert set(touched_cells(1, 1)) == {(0, 0), (1, 0), (0, 1), (1, 1)}
+    assert set(touched_cells(3, 1)) == {(0, 0), (1, 0), (1, 1), (2, 0), (2, 1), (3, 1)}
+    for dx, dy in ((5, 2), (-3, 7), (4, -4), (-6, -1)):
+        forward = set(touched_cells(dx, dy))
+        mirrored = {(-x, y) for x, y in touched_cells(-dx, dy)}
+        assert forward == mirrored
 
 
 def _room_with_obstacles(seed: int) -> OccupancyGrid:
@@ -182,29 +238,32 @@ def _free_poses(occupancy: OccupancyGrid, k: int, seed: int) -> np.ndarray:
     return np.stack([x, y, rng.uniform(-np.pi, np.pi, k)], axis=1)
 
 
-def _mismatch_share(occupancy: OccupancyGrid, poses: np.ndarray, config) -> float:
+def _mismatches(occupancy: OccupancyGrid, poses: np.ndarray, config) -> int:
     diff = seen = 0
     for pose in poses:
-        mask = core.view_mask(occupancy, pose, config)
-        ref = view_mask_numpy(occupancy, pose, config, snap_to_cell_centre=True)
+        edge = near_cone_edge(occupancy, pose, config)
+        mask = core.view_mask(occupancy, pose, config) & ~edge
+        ref = view_mask_numpy(occupancy, pose, config) & ~edge
         diff += int((mask ^ ref).sum())
         seen += int(ref.sum())
     assert seen > 0
-    return diff / seen
+    return diff
 
 
-def test_mismatches_are_rare_in_a_room():
+def test_masks_are_exact_in_a_room():
     occupancy = _room_with_obstacles(3)
-    share = _mismatch_share(occupancy, _free_poses(occupancy, 40, 4), core.ViewMaskConfig())
-    assert share < 0.02
+    config = core.ViewMaskConfig(max_range_m=2.0)
+    assert _mismatches(occupancy, _free_poses(occupancy, 20, 4), config) == 0
+    config = core.ViewMaskConfig(max_range_m=2.0, unknown_is_transparent=False)
+    assert _mismatches(occupancy, _free_poses(occupancy, 20, 6), config) == 0
 
 
-def test_mismatches_are_rare_in_the_small_house(shared_worlds):
+def test_masks_are_exact_in_the_small_house(shared_worlds):
     occupancy = load_map_server(
         shared_worlds / "small_house" / "maps" / "turtlebot3_waffle_pi" / "map.yaml"
     )
-    share = _mismatch_share(occupancy, _free_poses(occupancy, 25, 5), core.ViewMaskConfig())
-    assert share < 0.02
+    config = core.ViewMaskConfig(max_range_m=2.5)
+    assert _mismatches(occupancy, _free_poses(occupancy, 8, 5), config) == 0
 
 
 def test_view_mask_sees_the_room_and_nothing_behind_a_wall():

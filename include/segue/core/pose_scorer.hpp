@@ -54,8 +54,10 @@ class PoseScorer {
              const GridView<const uint8_t>& converged, const double* poses, std::size_t num_poses,
              const ScoreOutputs& out) const;
 
-  //! Scores every yaw at every position with one 360-degree traversal per position: visible cells
-  //! are summed per bearing bin, and each yaw's cone is a difference of prefix sums over bins.
+  //! Scores every yaw at every position. When the cones together cover more than about twice
+  //! the circle, with one 360-degree traversal per position: visible cells are summed per bearing
+  //! rank, and each yaw's cone is a difference of prefix sums over ranks; else one traversal per
+  //! cone. Results equal score()'s either way.
   //! positions: num_positions x 2 doubles (x, y) [m]; yaws: num_yaws doubles [rad]. Outputs
   //! hold num_positions * num_yaws entries, yaw fastest.
   void scoreHeadings(const OccupancyView& occupancy, const GridView<const float>& score_grid,
@@ -69,7 +71,8 @@ class PoseScorer {
  private:
   struct Prepared {
     std::shared_ptr<const RayFan> fan;
-    std::shared_ptr<const std::vector<int32_t>> offsets;
+    std::shared_ptr<const std::vector<int32_t>> offsets;         // for the grid's width
+    std::shared_ptr<const std::vector<int32_t>> padded_offsets;  // width + 2 * fan->reachCells()
   };
   Prepared prepare(const GridGeometry& geometry) const;
   //! Shapes only; score values are checked while packing.
