@@ -189,11 +189,19 @@ void RayFan::orderForSweep(std::vector<Offset>& all, const std::vector<SweepCell
   }
   for (uint32_t i = 0; i < cells.size();) {
     const int k = ringOf(cells[i].dx, cells[i].dy);
-    Ring ring{i, i, i, std::atan(0.5 / (k - 0.5)) + 1e-9};
+    Ring ring{i, i, i, 0.0};
     while (ring.end < cells.size() && ringOf(cells[ring.end].dx, cells[ring.end].dy) == k) {
-      if (!isCorner(cells[ring.end].dx, cells[ring.end].dy)) ring.corners = ring.end + 1;
+      const Offset& c = cells[ring.end];
+      if (!isCorner(c.dx, c.dy)) ring.corners = ring.end + 1;
+      // Widest angle between the cell's centre and a corner of its square.
+      const double centre = std::atan2(static_cast<double>(c.dy), static_cast<double>(c.dx));
+      for (int q = 0; q < 4; ++q) {
+        const double a = std::atan2(c.dy + ((q & 2) ? 0.5 : -0.5), c.dx + ((q & 1) ? 0.5 : -0.5));
+        ring.half_extent_rad = std::max(ring.half_extent_rad, std::fabs(std::remainder(a - centre, 2 * kPiRad)));
+      }
       ++ring.end;
     }
+    ring.half_extent_rad += 1e-9;
     // Bins: start[b] = first non-corner cell of the ring with bearing >= b * 2 pi / kRingBins.
     uint32_t j = ring.begin;
     for (int b = 0; b <= kRingBins; ++b) {
