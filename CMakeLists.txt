@@ -23,7 +23,7 @@ find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(octomap REQUIRED)
 find_package(PCL REQUIRED COMPONENTS common filters)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc)
-find_package(embree 3 REQUIRED)  # the simulator's ray caster (libembree-dev)
+find_package(embree 3 QUIET)  # optional: the simulator's ray caster (libembree-dev)
 
 set(SEGUE_CATKIN_COMPONENTS
   roscpp rospy nodelet pluginlib actionlib actionlib_msgs move_base_msgs std_msgs std_srvs
@@ -44,26 +44,18 @@ generate_messages(DEPENDENCIES std_msgs geometry_msgs nav_msgs sensor_msgs actio
 
 catkin_package(
   INCLUDE_DIRS include
-  LIBRARIES segue_core
+  LIBRARIES segue_core segue_sim
   CATKIN_DEPENDS ${SEGUE_CATKIN_COMPONENTS} message_runtime
   DEPENDS OCTOMAP
 )
 
 # ---------------------------------------------------------------------------------------------
-# segue_core: the ROS-free C++ library (Eigen, OctoMap, OpenCV; no roscpp)
+# segue_core (the robot library: grids, view masks, the scorer, occupancy, fusion) and segue_sim
+# (rasteriser, the simulator's A*, the Embree ray caster when Embree is found): plain CMake
+# targets in src/core/CMakeLists.txt, which also builds on its own without catkin or ROS.
 # ---------------------------------------------------------------------------------------------
-file(GLOB SEGUE_CORE_SOURCES CONFIGURE_DEPENDS src/core/*.cpp)
-add_library(segue_core SHARED ${SEGUE_CORE_SOURCES})
-target_include_directories(segue_core PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
-target_include_directories(segue_core SYSTEM PUBLIC ${OCTOMAP_INCLUDE_DIRS} ${OpenCV_INCLUDE_DIRS})
-target_link_libraries(segue_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX ${OCTOMAP_LIBRARIES}
-  ${OpenCV_LIBS} embree)
-target_compile_options(segue_core PRIVATE ${SEGUE_WARNINGS})
-if(SEGUE_NATIVE)
-  target_compile_options(segue_core PRIVATE -march=native)
-endif()
-set_target_properties(segue_core PROPERTIES
+add_subdirectory(src/core)
+set_target_properties(segue_core segue_sim PROPERTIES
   LIBRARY_OUTPUT_DIRECTORY ${CATKIN_DEVEL_PREFIX}/${CATKIN_PACKAGE_LIB_DESTINATION})
 
 # ---------------------------------------------------------------------------------------------
@@ -71,7 +63,7 @@ set_target_properties(segue_core PROPERTIES
 # ---------------------------------------------------------------------------------------------
 file(GLOB SEGUE_PY_SOURCES CONFIGURE_DEPENDS src/python/*.cpp)
 pybind11_add_module(segue_core_py ${SEGUE_PY_SOURCES})
-target_link_libraries(segue_core_py PRIVATE segue_core)
+target_link_libraries(segue_core_py PRIVATE segue_core segue_sim)
 target_compile_options(segue_core_py PRIVATE ${SEGUE_WARNINGS})
 set_target_properties(segue_core_py PROPERTIES
   OUTPUT_NAME _core
@@ -105,7 +97,7 @@ endif()
 # ---------------------------------------------------------------------------------------------
 # Install
 # ---------------------------------------------------------------------------------------------
-install(TARGETS segue_core LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
+install(TARGETS segue_core segue_sim LIBRARY DESTINATION ${CATKIN_PACKAGE_LIB_DESTINATION})
 install(TARGETS segue_core_py LIBRARY DESTINATION ${CATKIN_PACKAGE_PYTHON_DESTINATION})
 install(DIRECTORY include/segue/ DESTINATION ${CATKIN_PACKAGE_INCLUDE_DESTINATION})
 file(GLOB SEGUE_SCRIPTS CONFIGURE_DEPENDS scripts/*)
@@ -129,8 +121,11 @@ endif()
 if(CATKIN_ENABLE_TESTING)
   file(GLOB SEGUE_GTEST_SOURCES CONFIGURE_DEPENDS test/cpp/*.cpp)
   if(SEGUE_GTEST_SOURCES)
+    if(NOT SEGUE_WITH_EMBREE)
+      list(FILTER SEGUE_GTEST_SOURCES EXCLUDE REGEX ".*test_raster\\.cpp$")
+    endif()
     catkin_add_gtest(segue_core_gtest ${SEGUE_GTEST_SOURCES})
-    target_link_libraries(segue_core_gtest segue_core GTest::gtest_main)
+    target_link_libraries(segue_core_gtest segue_core segue_sim GTest::gtest_main)
     target_compile_options(segue_core_gtest PRIVATE ${SEGUE_WARNINGS})
   endif()
 

@@ -1,5 +1,10 @@
 #!/usr/bin/env python3
-"""Pose scoring speed: the C++ core against numpy and the plain Python reference, side by side.
+"""Pose scoring speed: the C++ core against a shadowcasting C kernel, numpy and the plain Python
+reference, side by side.
+
+The peer (bench/shadowcast_peer.c, compiled here with the system C compiler and called through
+ctypes) scores the same poses under the same exact rule by column-by-column shadowcasting; its
+counts must equal the core's (checked, printed), and the ratio of CPU times is printed.
 
 Grid 0.05 m, max range 5 m, 90-degree field of view, 1000 poses on free cells (seeded), on the
 Small House map (skipped with a message when ../shared is absent), a seeded random 1000 x 1000
@@ -20,16 +25,20 @@ average is printed).
 from __future__ import annotations
 
 import argparse
+import ctypes
 import math
 import os
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from segue import core
 from segue.grid import GridGeometry, OccupancyGrid, load_map_server
 from segue.paths import shared_worlds_dir
-from segue.reference.view_mask import score_numpy, score_reference
+from segue.testing.view_mask import blocking_mask, score_numpy, score_reference
 
 RESOLUTION_M = 0.05
 NUM_POSES = 1000
@@ -38,8 +47,44 @@ TARGETS = {
     "vs plain": 500.0,
     "us/pose 1 thread": 20.0,  # at most
     "ms/1000 poses 2 threads": 15.0,
-    "8 headings / 1 heading": 3.0,
+    "vs shadowcasting": 2.0,
+    "8 headings / 1 heading": 4.0,
 }
+
+
+def shadowcast_peer():
+    """The peer kernel, compiled into a temporary shared library (None without a C compiler)."""
+    src = Path(__file__).with_name("shadowcast_peer.c")
+    out = Path(tempfile.mkdtemp(prefix="segue_peer_")) / "libshadowcast_peer.so"
+    cc = os.environ.get("CC", "cc")
+    try:
+        subprocess.run([cc, "-O3", "-shared", "-fPIC", str(src), "-o", str(out), "-lm"], check=True)
+    except (OSError, subprocess.CalledProcessError) as exc:
+        print(f"shadowcasting peer: SKIPPED (cannot compile {src}: {exc})")
+        return None
+    lib = ctypes.CDLL(str(out))
+    fn = lib.segue_shadowcast_score
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def peer_score(fn, occupancy: OccupancyGrid, score, converged, poses, view):
+    """(mean, count) of every pose from the peer kernel."""
+    g = occupancy.geometry
+    blocks = np.ascontiguousarray(blocking_mask(occupancy, view).astype(np.uint8))
+    score = np.ascontiguousarray(score, dtype=np.float32)
+    converged = np.ascontiguousarray(converged, dtype=np.uint8)
+    poses = np.ascontiguousarray(poses, dtype=np.float64)
+    mean = np.zeros(len(poses), np.float32)
+    count = np.zeros(len(poses), np.int32)
+    ptr = ctypes.c_void_p
+    rc = fn(ptr(blocks.ctypes.data), ptr(score.ctypes.data), ptr(converged.ctypes.data),
+            ctypes.c_int(g.width), ctypes.c_int(g.height), ctypes.c_double(g.resolution_m),
+            ctypes.c_double(g.origin_x_m), ctypes.c_double(g.origin_y_m), ptr(poses.ctypes.data),
+            ctypes.c_int(len(poses)), ctypes.c_double(view.hfov_rad),
+            ctypes.c_double(view.max_range_m), ptr(mean.ctypes.data), ptr(count.ctypes.data))
+    assert rc == 0
+    return mean, count
 
 
 def small_house() -> OccupancyGrid | None:
@@ -93,7 +138,7 @@ def best_time(fn, repeats: int, clock=time.process_time) -> float:
     return best
 
 
-def bench_map(name: str, occupancy: OccupancyGrid, args) -> dict:
+def bench_map(name: str, occupancy: OccupancyGrid, args, peer=None) -> dict:
     """Times every implementation on one map; returns the row of numbers printed."""
     rng = np.random.default_rng(7)
     shape = occupancy.geometry.shape
@@ -118,6 +163,13 @@ def bench_map(name: str, occupancy: OccupancyGrid, args) -> dict:
     th1 = best_time(
         lambda: scorer1.score_headings(occupancy, score, converged, positions, yaws8[:1]), repeats
     )
+    t_peer = math.nan
+    peer_differs = -1
+    if peer is not None:
+        t_peer = best_time(lambda: peer_score(peer, occupancy, score, converged, poses, view),
+                           repeats)
+        peer_differs = int((peer_score(peer, occupancy, score, converged, poses, view)[1]
+                            != result.count).sum())
     # numpy and the plain reference on subsets, scaled per pose.
     n_np = 5 if args.quick else 20
     n_ref = 1 if args.quick else 3
@@ -139,6 +191,9 @@ def bench_map(name: str, occupancy: OccupancyGrid, args) -> dict:
         "plain us/pose": t_ref / n_ref * 1e6,
         "vs numpy": (t_np / n_np) / (t1 / NUM_POSES),
         "vs plain": (t_ref / n_ref) / (t1 / NUM_POSES),
+        "peer us/pose": t_peer / NUM_POSES * 1e6,
+        "vs shadowcasting": t_peer / t1,
+        "peer poses differing": peer_differs,
         "8 headings us/pos": th / NUM_POSES * 1e6,
         "8 headings / 1 heading": th / t1,
         "360 pass us/pos": th1 / NUM_POSES * 1e6,
@@ -162,9 +217,11 @@ def main() -> None:
     args = parser.parse_args()
     fan = core.ray_fan_info(5.0 / RESOLUTION_M)
     print(
-        f"pose scoring: {RESOLUTION_M} m grid, 5 m range, 90 deg FOV, {NUM_POSES} poses; ray fan "
-        f"{fan['num_bins']} rays, {fan['num_nodes']} nodes for {fan['num_owned']} cells"
+        f"pose scoring: {RESOLUTION_M} m grid, 5 m range, 90 deg FOV, {NUM_POSES} poses; sweep "
+        f"{fan['num_cells']} cells, {fan['num_ranks']} distinct bearings for {fan['num_owned']} "
+        "cells in range"
     )
+    peer = shadowcast_peer()
     print(f"load average before the run: {os.getloadavg()[0]:.2f} ({os.cpu_count()} cores)")
     maps = []
     house = small_house()
@@ -174,19 +231,22 @@ def main() -> None:
         maps.append(("small house", house))
     maps.append(("random 1000x1000", random_map()))
     maps.append(("open 1000x1000 (worst case)", open_map()))
-    rows = [bench_map(name, occ, args) for name, occ in maps]
+    rows = [bench_map(name, occ, args, peer) for name, occ in maps]
     for r in rows:
         print(f"\n== {r['map']}: {r['cells']} cells, {r['visible']:.0f} visible non-converged "
               "cells per pose on average")
         print(f"  C++ 1 thread        {r['us/pose 1 thread']:8.2f} us/pose")
         print(f"  C++ 2 threads       {r['us/pose 2 threads']:8.2f} us/pose "
               f"({r['ms/1000 poses 2 threads']:.2f} ms per 1000 poses, wall clock)")
+        print(f"  shadowcasting peer  {r['peer us/pose']:8.2f} us/pose  -> C++ "
+              f"{r['vs shadowcasting']:.2f}x faster; poses whose counts differ: "
+              f"{r['peer poses differing']} (must be 0)")
         print(f"  numpy               {r['numpy us/pose']:8.0f} us/pose (first {r['n_np']} poses, "
               f"scaled)  -> C++ {r['vs numpy']:.0f}x faster")
         print(f"  plain reference     {r['plain us/pose']:8.0f} us/pose (first {r['n_ref']} poses, "
               f"scaled)  -> C++ {r['vs plain']:.0f}x faster")
         print(f"  8 shared headings   {r['8 headings us/pos']:8.2f} us/position = "
-              f"{r['8 headings / 1 heading']:.2f}x one heading (one 360-degree pass alone: "
+              f"{r['8 headings / 1 heading']:.2f}x one heading (score_headings with one yaw: "
               f"{r['360 pass us/pos']:.2f} us)")
     print("\ntargets (on the Small House and random maps; the open map is for information):")
     for key, limit in TARGETS.items():

@@ -18,6 +18,16 @@ if ! "$repo/.build/tools/bin/ruff" check "$repo/segue" "$repo/scripts" "$repo/te
   failures+=("ruff")
 fi
 
+section "robot library standalone: plain cmake, no catkin, no ROS (src/core/CMakeLists.txt)"
+standalone="$repo/.build/core_standalone"
+if ! (cmake -S "$repo/src/core" -B "$standalone" -DCMAKE_BUILD_TYPE=Release > "$standalone.log" 2>&1 &&
+      cmake --build "$standalone" -j2 >> "$standalone.log" 2>&1); then
+  tail -n 40 "$standalone.log"
+  failures+=("robot library standalone build (see .build/core_standalone.log)")
+else
+  echo "segue_core and segue_sim built with plain cmake in $standalone"
+fi
+
 section "gtest + rostest + launch checks (catkin run_tests)"
 if ! (cd "$ws" && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 run_tests -j2 > "$ws/../run_tests.log" 2>&1); then
   tail -n 80 "$ws/../run_tests.log"

@@ -121,7 +121,13 @@ class CoreScorer:
     ``segue.core.seal_wall_gaps``, the pose scorer nodelet's own C++ ``segue::sealWallGaps``)."""
 
     def __init__(self, view: ViewSettings, min_visible_cells: int, num_threads: int = 1) -> None:
-        from segue.core import PoseScorer, PoseScorerConfig, ViewMaskConfig, seal_wall_gaps, view_mask
+        from segue.core import (
+            PoseScorer,
+            PoseScorerConfig,
+            ViewMaskConfig,
+            seal_wall_gaps,
+            view_mask,
+        )
 
         self.view_config = ViewMaskConfig(
             hfov_rad=view.hfov_rad,

@@ -8,7 +8,9 @@ import numpy as np
 from segue.core import _core, core_geometry
 from segue.grid import GridGeometry
 
-EmbreeScene = _core.EmbreeScene
+#: The Embree ray caster, or None when the core was built without Embree (segue_sim's Embree
+#: part is optional, so that a robot installs without it).
+EmbreeScene = getattr(_core, "EmbreeScene", None)
 Rasterizer = _core.Rasterizer
 shade_frame = _core.shade_frame
 grid_astar = _core.grid_astar

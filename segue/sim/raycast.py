@@ -40,6 +40,10 @@ class RayCaster:
                  robust: bool = False) -> None:
         from segue.sim.native import EmbreeScene
 
+        if EmbreeScene is None:
+            raise RuntimeError(
+                "segue was built without Embree 3 (libembree-dev), so the simulator cannot ray "
+                "cast (LiDAR, sim/camera/backend 'raycast'): install libembree-dev and rebuild")
         if batching not in BATCHINGS:
             raise ValueError(f"batching must be one of {BATCHINGS}, got {batching!r}")
         self.world = world

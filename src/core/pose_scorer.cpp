@@ -347,9 +347,9 @@ void PoseScorer::scoreHeadings(const OccupancyView& occupancy, const GridView<co
   }
   const double hfov = config_.view.hfov_rad;
   const double cover = static_cast<double>(num_yaws) * std::min(1.0, hfov / (2 * M_PI));
-  // One circle per position when the cones cover more than about twice the circle (the walk
+  // One circle per position when the cones cover at least twice the circle (the sweep
   // of the circle, clearing and summing per-rank arrays cost about two circles of cone walks).
-  const bool circle = cover > 2.0;
+  const bool circle = cover >= 2.0;
   packAndCheck(frame, origins, circle ? 1.0 : cover, threads);
   if (num_positions == 0 || num_yaws == 0) return;
   const GridGeometry& g = occupancy.geometry();

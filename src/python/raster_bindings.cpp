@@ -8,16 +8,20 @@
 #include "bindings.hpp"
 #include "numpy_checks.hpp"
 #include "segue/core/raster.hpp"
-#include "segue/core/raster_embree.hpp"
 #include "segue/core/sim_planner.hpp"
+#ifdef SEGUE_WITH_EMBREE
+#include "segue/core/raster_embree.hpp"
+#endif
 
 namespace segue::python {
 
 namespace py = pybind11;
-using segue::sim::EmbreeScene;
 using segue::sim::Rasterizer;
 using segue::sim::RasterCamera;
+#ifdef SEGUE_WITH_EMBREE
+using segue::sim::EmbreeScene;
 using segue::sim::RayBatching;
+#endif
 
 namespace {
 
@@ -30,15 +34,18 @@ auto rethrowAsValueError(Fn&& fn) {
   }
 }
 
+#ifdef SEGUE_WITH_EMBREE
 RayBatching batchingFrom(const std::string& name) {
   if (name == "single") return RayBatching::kSingle;
   if (name == "packet16") return RayBatching::kPacket16;
   throw py::value_error("batching must be 'single' or 'packet16', got '" + name + "'");
 }
+#endif
 
 }  // namespace
 
 void def_raster_bindings(py::module_& m) {
+#ifdef SEGUE_WITH_EMBREE
   py::class_<EmbreeScene>(m, "EmbreeScene",
                           "Embree 3 BVH over a copy of a triangle mesh; first-hit ray queries.")
       .def(py::init([](const py::object& vertices, const py::object& triangles, bool robust) {
@@ -98,6 +105,15 @@ void def_raster_bindings(py::module_& m) {
           py::arg("batching") = "packet16",
           "Rays from one world-frame origin (3,) float64 along (N, 3) float32 sensor-frame "
           "directions rotated by R_world_sensor (3, 3) float64. Returns (t, triangle) as cast().");
+
+#endif
+  m.attr("has_embree") = py::bool_(
+#ifdef SEGUE_WITH_EMBREE
+      true
+#else
+      false
+#endif
+  );
 
   py::class_<Rasterizer>(m, "Rasterizer",
                          "Z-buffer rasteriser of a copy of a triangle mesh for a pinhole camera.")

@@ -84,7 +84,7 @@ using OccupancyView = GridView<const int8_t>;
 //! A copy of `occupancy` in which every unknown cell with an occupied 8-neighbour is occupied
 //! (100), for ray casting only: one-cell gaps in a wall seen at a grazing angle, and the unknown
 //! side of a wall, block rays; doorways and frontiers stay open (they lose one cell at each
-//! jamb). Same rule as segue.exploration.scores.seal_wall_gaps (Python).
+//! jamb). Bound to Python as segue.core.seal_wall_gaps (the explorer's in-process scorer).
 std::vector<int8_t> sealWallGaps(const OccupancyView& occupancy, const OccupancyConvention& convention);
 
 }  // namespace segue
