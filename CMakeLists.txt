@@ -28,7 +28,7 @@ find_package(embree 3 REQUIRED)  # the simulator's ray caster (libembree-dev)
 set(SEGUE_CATKIN_COMPONENTS
   roscpp rospy nodelet pluginlib actionlib actionlib_msgs move_base_msgs std_msgs std_srvs
   nav_msgs sensor_msgs geometry_msgs visualization_msgs tf2 tf2_ros tf2_msgs cv_bridge
-  message_filters rosgraph_msgs pcl_conversions)
+  message_filters rosgraph_msgs pcl_conversions map_msgs)
 find_package(catkin REQUIRED COMPONENTS ${SEGUE_CATKIN_COMPONENTS} message_generation)
 
 catkin_python_setup()

@@ -34,6 +34,16 @@
   <!-- start move_base here with config/jackal_move_base.yaml (false: it is already running) -->
   <arg name="move_base" default="true"/>
   <arg name="rviz" default="false"/>
+  <!-- segue (segue's occupancy mapper publishes map) | external (the robot's SLAM publishes map
+       and map -> odom; segue's grid goes to occupancy_topic for the costmaps) -->
+  <arg name="mapping" default="segue"/>
+  <arg name="occupancy_topic" default="segue/occupancy_map"/>
+  <!-- tf frames (REP-105); ground_frame's z is a point's height (base_footprint where the
+       robot description has one; "" = map z) -->
+  <arg name="map_frame" default="map"/>
+  <arg name="odom_frame" default="odom"/>
+  <arg name="base_frame" default="base_link"/>
+  <arg name="ground_frame" default="base_link"/>
 
   <param name="use_sim_time" value="false"/>
 
@@ -52,6 +62,12 @@
     <arg name="image_topic" value="$(arg image_topic)"/>
     <arg name="camera_info_topic" value="$(arg camera_info_topic)"/>
     <arg name="depth_topic" value="$(arg depth_topic)"/>
+    <arg name="mapping" value="$(arg mapping)"/>
+    <arg name="occupancy_topic" value="$(arg occupancy_topic)"/>
+    <arg name="map_frame" value="$(arg map_frame)"/>
+    <arg name="odom_frame" value="$(arg odom_frame)"/>
+    <arg name="base_frame" value="$(arg base_frame)"/>
+    <arg name="ground_frame" value="$(arg ground_frame)"/>
   </include>
 
   <node pkg="segue" type="explorer" name="explorer" output="screen">
@@ -61,13 +77,20 @@
     <param name="samples" value="$(arg samples)"/>
     <param name="output_dir" value="$(arg output_dir)"/>
     <param name="autostart" value="$(arg autostart)"/>
+    <param name="map_frame" value="$(arg map_frame)"/>
+    <param name="base_frame" value="$(arg base_frame)"/>
   </node>
 
   <node if="$(arg move_base)" pkg="move_base" type="move_base" name="move_base" output="screen">
     <rosparam command="load" file="$(find segue)/config/jackal_move_base.yaml"/>
     <remap from="odom" to="odometry/filtered"/>
     <remap from="velodyne_points" to="$(arg lidar_topic)"/>
+    <param name="global_costmap/global_frame" value="$(arg map_frame)"/>
+    <param name="global_costmap/robot_base_frame" value="$(arg base_frame)"/>
+    <param name="local_costmap/global_frame" value="$(arg odom_frame)"/>
+    <param name="local_costmap/robot_base_frame" value="$(arg base_frame)"/>
   </node>
 
-  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz" args="-d $(find segue)/rviz/segue.rviz"/>
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
+        args="-d $(find segue)/rviz/segue.rviz -f $(arg map_frame)"/>
 </launch>

@@ -28,16 +28,38 @@
   <arg name="depth_topic" default="camera/depth/image_raw"/>
   <arg name="labels_topic" default="camera/labels"/>
   <arg name="required" default="false"/>
+  <!-- segue: segue's occupancy mapper publishes map (and map_updates) | external: a SLAM or
+       localization (gmapping, cartographer, slam_toolbox, AMCL + map_server) publishes map and
+       map -> odom; the occupancy mapper then builds its grid on occupancy_topic only (a costmap
+       source), or not at all with occupancy_mapper:=false. The semantic map follows the
+       external grid: growth, sub-cell origin shifts and resolution changes are resampled. -->
+  <arg name="mapping" default="segue"/>
+  <arg name="occupancy_topic" default="segue/occupancy_map"/>
+  <arg name="occupancy_mapper" default="true"/>
+  <arg if="$(eval mapping not in ('segue', 'external'))" name="mapping_must_be_segue_or_external"
+       value="$(eval arg('mapping_must_be_segue_or_external_not_' + mapping))"/>
+  <!-- tf frames (REP-105): the map, odometry and robot frames; ground_frame's z is a point's
+       height for the semantic mapper's height band ("" = map z; base_footprint on a robot with
+       a 3D SLAM) -->
+  <arg name="map_frame" default="map"/>
+  <arg name="odom_frame" default="odom"/>
+  <arg name="base_frame" default="base_link"/>
+  <arg name="ground_frame" default=""/>
 
   <node pkg="nodelet" type="nodelet" name="$(arg nodelet_manager)" args="manager"
         output="screen" required="$(arg required)"/>
 
   <node pkg="nodelet" type="nodelet" name="occupancy_mapper"
         args="load segue/occupancy_mapper $(arg nodelet_manager)" output="screen"
-        required="$(arg required)">
+        required="$(arg required)" if="$(eval mapping == 'segue' or occupancy_mapper)">
     <rosparam command="load" file="$(find segue)/config/occupancy_mapper.yaml"/>
     <param name="clear_max_z_m" value="$(arg clear_max_z_m)" if="$(eval arg('clear_max_z_m') != '')"/>
+    <param name="map_frame" value="$(arg map_frame)"/>
+    <param name="body_frame" value="$(arg base_frame)"/>
     <remap from="points" to="$(arg lidar_topic)"/>
+    <remap if="$(eval mapping == 'external')" from="map" to="$(arg occupancy_topic)"/>
+    <remap if="$(eval mapping == 'external')" from="map_updates"
+           to="$(arg occupancy_topic)_updates"/>
   </node>
 
   <node pkg="nodelet" type="nodelet" name="pose_scorer"
@@ -45,6 +67,7 @@
         required="$(arg required)">
     <rosparam command="load" file="$(find segue)/config/pose_scorer.yaml"/>
     <rosparam command="load" file="$(find segue)/config/view.yaml"/>
+    <param name="map_frame" value="$(arg map_frame)"/>
   </node>
 
   <node pkg="segue" type="semantic_mapper" name="semantic_mapper" output="screen"
@@ -58,6 +81,9 @@
     <param name="dinov2/weights_path" value="$(arg dinov2_weights)"/>
     <param name="dinov2/head_path" value="$(arg dinov2_head)"/>
     <param name="dinov2/device" value="$(arg dinov2_device)"/>
+    <param name="map_frame" value="$(arg map_frame)"/>
+    <param name="odom_frame" value="$(arg odom_frame)"/>
+    <param name="ground_frame" value="$(arg ground_frame)"/>
     <remap from="velodyne_points" to="$(arg lidar_topic)"/>
     <remap from="camera/rgb/image_raw" to="$(arg image_topic)"/>
     <remap from="camera/rgb/camera_info" to="$(arg camera_info_topic)"/>

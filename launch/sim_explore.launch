@@ -14,6 +14,7 @@
   <!-- candidate poses per planning call (0: the strategy's default) -->
   <arg name="samples" default="0"/>
   <arg name="seed" default="0"/>
+  <!-- kept for old command lines: the sim is always headless, rviz follows rviz alone -->
   <arg name="headless" default="true"/>
   <arg name="rviz" default="false"/>
   <!-- the simulator runs at most this many times real time (0: as fast as it can) -->
@@ -27,6 +28,22 @@
   <!-- depth (the simulated RGB-D camera's depth pixels, as segue.episode) | lidar (the paper's
        LiDAR points; on the robot) -->
   <arg name="projection_source" default="depth"/>
+  <!-- true: the sim serves move_base itself | false: a real move_base (navigation's, see
+       docs/move_base.md) drives the sim on cmd_vel; start_move_base starts it here with
+       config/jackal_move_base.yaml (move_base must be installed) -->
+  <arg name="serve_move_base" default="true"/>
+  <arg name="start_move_base" default="$(eval not serve_move_base)"/>
+  <!-- segue (segue's occupancy mapper publishes map) | external (a SLAM publishes map and
+       map -> odom; see mapping.launch) -->
+  <arg name="mapping" default="segue"/>
+  <!-- tf frames the sim publishes and every node uses (REP-105) -->
+  <arg name="map_frame" default="map"/>
+  <arg name="odom_frame" default="odom"/>
+  <arg name="base_frame" default="base_link"/>
+  <arg name="lidar_frame" default="velodyne"/>
+  <arg name="camera_frame" default="camera_optical_frame"/>
+  <!-- heights for the semantic mapper's band: the sim's base_link lies on the floor -->
+  <arg name="ground_frame" default="$(arg base_frame)"/>
 
   <param name="use_sim_time" value="true"/>
 
@@ -35,6 +52,28 @@
     <param name="world" value="$(arg world)"/>
     <param name="seed" value="$(arg seed)"/>
     <param name="max_real_time_factor" value="$(arg real_time_factor)"/>
+    <param name="serve_move_base" value="$(arg serve_move_base)"/>
+    <!-- with a real move_base, time starts once it listens to the odometry -->
+    <rosparam unless="$(arg serve_move_base)">
+      wait_for_subscribers: [velodyne_points, camera/rgb/image_raw, odometry/filtered]
+    </rosparam>
+    <param name="sim/frames/map" value="$(arg map_frame)"/>
+    <param name="sim/frames/odom" value="$(arg odom_frame)"/>
+    <param name="sim/frames/base_link" value="$(arg base_frame)"/>
+    <param name="sim/frames/lidar" value="$(arg lidar_frame)"/>
+    <param name="sim/lidar/frame_id" value="$(arg lidar_frame)"/>
+    <param name="sim/frames/camera_optical" value="$(arg camera_frame)"/>
+    <param name="sim/camera/frame_id" value="$(arg camera_frame)"/>
+  </node>
+
+  <node if="$(arg start_move_base)" pkg="move_base" type="move_base" name="move_base"
+        output="screen" required="true">
+    <rosparam command="load" file="$(find segue)/config/jackal_move_base.yaml"/>
+    <param name="global_costmap/global_frame" value="$(arg map_frame)"/>
+    <param name="global_costmap/robot_base_frame" value="$(arg base_frame)"/>
+    <param name="local_costmap/global_frame" value="$(arg odom_frame)"/>
+    <param name="local_costmap/robot_base_frame" value="$(arg base_frame)"/>
+    <remap from="odom" to="odometry/filtered"/>
   </node>
 
   <include file="$(find segue)/launch/mapping.launch">
@@ -44,6 +83,11 @@
          above it, so the tops of low furniture stay unknown instead of becoming known free cells
          that no sensor can give a feature (with .inf SeGuE never stopped in the apartment) -->
     <arg name="clear_max_z_m" value="0.45"/>
+    <arg name="mapping" value="$(arg mapping)"/>
+    <arg name="map_frame" value="$(arg map_frame)"/>
+    <arg name="odom_frame" value="$(arg odom_frame)"/>
+    <arg name="base_frame" value="$(arg base_frame)"/>
+    <arg name="ground_frame" value="$(arg ground_frame)"/>
   </include>
 
   <node pkg="segue" type="explorer" name="explorer" output="screen" required="true">
@@ -56,8 +100,11 @@
     <param name="output_dir" value="$(arg output_dir)"/>
     <param name="scorer" value="$(arg scorer)"/>
     <param name="shutdown_when_done" value="true"/>
+    <param name="map_frame" value="$(arg map_frame)"/>
+    <param name="base_frame" value="$(arg base_frame)"/>
   </node>
 
-  <node if="$(eval rviz and not headless)" pkg="rviz" type="rviz" name="rviz"
-        args="-d $(find segue)/rviz/segue.rviz"/>
+  <!-- rviz:=true opens rviz (headless only describes the sim, which never opens a window) -->
+  <node if="$(arg rviz)" pkg="rviz" type="rviz" name="rviz"
+        args="-d $(find segue)/rviz/segue.rviz -f $(arg map_frame)"/>
 </launch>

@@ -18,6 +18,9 @@ packages=(
   python3-geometry-msgs libvisualization-msgs-dev python3-visualization-msgs libstd-srvs-dev
   python3-std-srvs libmessage-filters-dev python3-message-filters libtf2-ros-dev python3-tf2-ros
   libtf2-msgs-dev libcv-bridge-dev python3-cv-bridge libpcl-conversions-dev
+  libmap-msgs-dev python3-map-msgs
+  # rviz (rviz:=true) and the X server its test runs it under
+  rviz xvfb
   # C++ libraries
   liboctomap-dev libpcl-dev libopencv-dev libeigen3-dev pybind11-dev libgtest-dev libgmock-dev
   libembree-dev

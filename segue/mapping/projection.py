@@ -41,9 +41,11 @@ class ProjectionConfig:
     zbuffer_tolerance_rel: float = 0.03  #: ... or this fraction of that depth, if larger
     zbuffer_dilation_patches: int = 0  #: take the nearest depth over (2k+1)^2 patches
     depth_stride_px: int = 4  #: project_depth uses every n-th pixel in u and v
-    #: points higher than this in the map frame (z up, REP-103/105; 0 = the ground the robot
-    #: drives on) are dropped [m]: a 2D map cell takes the features of what stands on it, not of
-    #: the ceiling above it (inf keeps everything)
+    #: points higher than this above the ground are dropped [m]: a 2D map cell takes the
+    #: features of what stands on it, not of the ceiling above it (inf keeps everything). The
+    #: height is z in the map frame (z up, REP-103/105; 0 = the floor), or in the frame given as
+    #: ``T_ground_map`` to the projection (the robot's ``base_footprint``: immune to a 3D SLAM's
+    #: z drift)
     max_height_m: float = 2.0
 
     def __post_init__(self) -> None:
@@ -156,13 +158,15 @@ def zbuffer_visible(pf: PatchFeatures, uv: np.ndarray, depth: np.ndarray,
 
 def project_points(points_sensor: np.ndarray, camera: PinholeCamera, T_cam_sensor: np.ndarray,
                    T_map_sensor: np.ndarray, patch_features: PatchFeatures,
-                   config: ProjectionConfig | None = None) -> Projection:
+                   config: ProjectionConfig | None = None,
+                   T_ground_map: np.ndarray | None = None) -> Projection:
     """Features for the LiDAR points (K, 3, sensor frame) that the camera sees.
 
     ``camera`` holds CameraInfo intrinsics (plumb_bob distortion applied when projecting);
     ``T_cam_sensor`` maps sensor points into the camera's optical frame; ``T_map_sensor`` into
     the map frame. Ranges are measured from the sensor for the range limits, and from the
-    camera for ``ranges_m``.
+    camera for ``ranges_m``. ``T_ground_map`` (optional) maps map points into the ground frame
+    whose z is the height tested against ``max_height_m`` (default: map z).
     """
     config = config or ProjectionConfig()
     _check_image(camera, patch_features)
@@ -191,7 +195,7 @@ def project_points(points_sensor: np.ndarray, camera: PinholeCamera, T_cam_senso
         drops.occluded = int((~vis).sum())
         idx, p, p_cam, uv = idx[vis], p[vis], p_cam[vis], uv[vis]
     points_map = transform_points(T_map_sensor, p)
-    low = points_map[:, 2] <= config.max_height_m
+    low = _height(points_map, T_ground_map) <= config.max_height_m
     drops.above_height = int((~low).sum())
     points_map, p_cam, uv = points_map[low], p_cam[low], uv[low]
     drops.kept = len(points_map)
@@ -201,12 +205,23 @@ def project_points(points_sensor: np.ndarray, camera: PinholeCamera, T_cam_senso
                       camera_pose_in_map(T_map_sensor, T_cam_sensor))
 
 
+def _height(points_map: np.ndarray, T_ground_map: np.ndarray | None) -> np.ndarray:
+    """Heights [m] of map points: map z, or z in the ground frame of ``T_ground_map``."""
+    if T_ground_map is None:
+        return points_map[:, 2]
+    T = np.asarray(T_ground_map, dtype=np.float64)
+    if T.shape != (4, 4) or not np.isfinite(T).all():
+        raise ValueError("T_ground_map must be a finite 4x4 transform")
+    return points_map @ T[2, :3] + T[2, 3]
+
+
 def project_depth(frame: CameraFrame, patch_features: PatchFeatures,
-                  config: ProjectionConfig | None = None) -> Projection:
+                  config: ProjectionConfig | None = None,
+                  T_ground_map: np.ndarray | None = None) -> Projection:
     """Features for every ``depth_stride_px``-th pixel of a depth image (RGB-D, simulators).
 
     ``frame.depth_m`` is depth along the optical axis [m] (NaN = none); ``frame.T_map_cam`` must
-    be set. Ranges are camera-to-point.
+    be set. Ranges are camera-to-point. ``T_ground_map``: as for :func:`project_points`.
     """
     config = config or ProjectionConfig()
     camera = frame.camera
@@ -243,7 +258,7 @@ def project_depth(frame: CameraFrame, patch_features: PatchFeatures,
     uv, p_cam, r = uv[inside], p_cam[inside], r[inside]
     T_map_cam = np.asarray(frame.T_map_cam, dtype=np.float64)
     points_map = transform_points(T_map_cam, p_cam)
-    low = points_map[:, 2] <= config.max_height_m
+    low = _height(points_map, T_ground_map) <= config.max_height_m
     drops.above_height = int((~low).sum())
     points_map, uv, r = points_map[low], uv[low], r[low]
     drops.kept = len(r)

@@ -29,6 +29,18 @@ converged on its second frame, however far away it was seen (kept for comparison
 Cells live in a global lattice anchored at the first geometry; :meth:`SemanticMap.align_to`
 re-indexes onto a grown or shifted grid without moving or losing any fused feature (cells that
 fall outside a smaller grid are kept and reappear when the grid covers them again).
+
+A grid off that lattice (an origin a fraction of a cell away, as cartographer or slam_toolbox
+publish, or another resolution) makes :meth:`SemanticMap.align_to` *resample* the store onto the
+new grid's lattice (:meth:`SemanticMap.resample_to`), losing no fused feature: every stored cell
+goes to the new cells whose centres lie inside it (several when the new cells are finer, each
+with the old cell's feature and weight), or, when it contains no new centre (coarser cells), to
+the new cell under its own centre. A new cell fed by several old cells takes their
+weight-weighted mean feature and the sum of their weights (the running mean of all their
+observations), its score and class recomputed by the head, converged only if all of them were.
+A new cell fed by one old cell keeps its stored fp16 feature, score, class and flag bit for bit.
+Each resampling moves a feature by at most half a new cell; the convergence-checkpoint reference
+of a resampled cell is its score at the resampling (as for a loaded map).
 """
 from __future__ import annotations
 
@@ -116,16 +128,21 @@ class SemanticMap:
         self.head = head
         self.extractor_name = extractor_name
         c = self.config
-        self._store = _core.FeatureStore(
-            head.feature_dim, head.num_classes, head.weight, head.bias,
-            convergence_ratio=c.convergence_ratio, chunk_cells=c.chunk_cells,
-            logit_cache_cells=c.logit_cache_cells, convergence_test=c.convergence_test)
+        self._store = self._new_store()
         self._checkpoint_pose: np.ndarray | None = None  # T_map_cam of the last checkpoint
         self.num_checkpoints = 0  #: convergence checkpoints taken so far
         #: Cell (0, 0) of the global lattice is cell (0, 0) of the first geometry.
         self._anchor = GridGeometry(1, 1, geometry.resolution_m, geometry.origin_x_m,
                                     geometry.origin_y_m)
         self._set_window(geometry)
+
+    def _new_store(self):
+        c = self.config
+        h = self.head
+        return _core.FeatureStore(
+            h.feature_dim, h.num_classes, h.weight, h.bias,
+            convergence_ratio=c.convergence_ratio, chunk_cells=c.chunk_cells,
+            logit_cache_cells=c.logit_cache_cells, convergence_test=c.convergence_test)
 
     # -- geometry -----------------------------------------------------------------------------
     @property
@@ -172,16 +189,125 @@ class SemanticMap:
         return int(self._store.fill_grids(self._slot, self._score, self._converged,
                                           self._core_geometry, *self._origin_g))
 
-    def align_to(self, geometry: GridGeometry) -> int:
-        """Re-index onto ``geometry`` (the occupancy grid's, grown or shifted); loses nothing.
+    def is_on_lattice(self, geometry: GridGeometry) -> bool:
+        """Whether ``geometry`` has the map's resolution and an origin a whole number of cells
+        (to 1e-3 cell) from the map's lattice: :meth:`align_to` then only re-indexes."""
+        return self._anchor.is_aligned_with(geometry)
 
-        The new grid must have the same resolution and an origin a whole number of cells away.
-        Returns the number of stored cells that lie outside the new grid (kept, not shown).
+    def align_to(self, geometry: GridGeometry) -> int:
+        """Follow ``geometry`` (the occupancy grid's: grown, shifted, rescaled); loses nothing.
+
+        On the map's lattice (same resolution, origin a whole number of cells away) the cells
+        are only re-indexed; otherwise the store is resampled onto the new lattice first
+        (:meth:`resample_to`). Returns the number of stored cells that lie outside the new grid
+        (kept, not shown).
         """
         if geometry == self._geometry:
             return self.num_observed_cells - int(np.count_nonzero(self._slot >= 0))
+        if not self.is_on_lattice(geometry):
+            self.resample_to(geometry)
+            return self.num_observed_cells - int(np.count_nonzero(self._slot >= 0))
         inside = self._set_window(geometry)
         return self.num_observed_cells - inside
+
+    #: new cells resampled per block (bounds the temporary feature arrays)
+    _RESAMPLE_BLOCK = 65536
+
+    def resample_to(self, geometry: GridGeometry) -> dict[str, int]:
+        """Move every stored cell onto ``geometry``'s lattice (any resolution and origin) and
+        make it the current grid (see the module doc for the rule). Returns cells_before,
+        cells_after, merged (new cells fed by more than one old cell) and split (old cells that
+        fed more than one new cell)."""
+        old = self._store.cell_arrays()
+        k = int(old["gx"].size)
+        r0 = self._anchor.resolution_m
+        r1 = geometry.resolution_m
+        ox1, oy1 = geometry.origin_x_m, geometry.origin_y_m
+        # each old cell's square [x0, x0 + r0) x [y0, y0 + r0) in the map frame
+        x0 = self._anchor.origin_x_m + old["gx"].astype(np.float64) * r0
+        y0 = self._anchor.origin_y_m + old["gy"].astype(np.float64) * r0
+
+        def centre_range(lo, o):
+            # new-lattice indices whose centres o + (i + 0.5) r1 lie in [lo, lo + r0)
+            a = np.ceil((lo - o) / r1 - 0.5 - 1e-9).astype(np.int64)
+            b = np.ceil((lo + r0 - o) / r1 - 0.5 - 1e-9).astype(np.int64)
+            return a, np.maximum(b - a, 0)
+
+        ix, nx = centre_range(x0, ox1)
+        iy, ny = centre_range(y0, oy1)
+        n = nx * ny
+        none = n == 0  # a coarser new cell: the old cell goes to the cell under its centre
+        if none.any():
+            cx = np.floor((x0[none] + 0.5 * r0 - ox1) / r1).astype(np.int64)
+            cy = np.floor((y0[none] + 0.5 * r0 - oy1) / r1).astype(np.int64)
+            ix[none], iy[none] = cx, cy
+            nx[none] = ny[none] = 1
+            n = nx * ny
+        # (source, new gx, new gy) pairs
+        src = np.repeat(np.arange(k, dtype=np.int64), n)
+        first = np.repeat(np.cumsum(n) - n, n)
+        local = np.arange(src.size, dtype=np.int64) - first
+        ngx = ix[src] + local % nx[src]
+        ngy = iy[src] + local // nx[src]
+        lim = np.iinfo(np.int32)
+        if src.size and (min(ngx.min(), ngy.min()) < lim.min
+                         or max(ngx.max(), ngy.max()) > lim.max):
+            raise ValueError("resampled cell indices overflow int32")
+        order = np.lexsort((ngx, ngy))
+        src, ngx, ngy = src[order], ngx[order], ngy[order]
+        new_cell = np.ones(src.size, dtype=bool)
+        new_cell[1:] = (ngx[1:] != ngx[:-1]) | (ngy[1:] != ngy[:-1])
+        starts = np.flatnonzero(new_cell)
+        counts = np.diff(np.r_[starts, src.size])
+        store = self._new_store()
+        w_old = old["weight"].astype(np.float64)
+        for b0 in range(0, starts.size, self._RESAMPLE_BLOCK):
+            st = starts[b0:b0 + self._RESAMPLE_BLOCK]
+            ct = counts[b0:b0 + self._RESAMPLE_BLOCK]
+            single = ct == 1
+            m = st.size
+            gx = ngx[st].astype(np.int32)
+            gy = ngy[st].astype(np.int32)
+            first_src = src[st]
+            weight = np.empty(m, np.float32)
+            score = np.empty(m, np.float32)
+            classes = np.empty(m, np.int16)
+            conv = np.empty(m, np.uint8)
+            feats = np.empty((m, self.feature_dim), np.float16)
+            s1 = first_src[single]
+            weight[single] = old["weight"][s1]
+            score[single] = old["score"][s1]
+            classes[single] = old["classes"][s1]
+            conv[single] = old["converged"][s1]
+            if s1.size:
+                feats[single] = self._store.features_fp16(np.ascontiguousarray(s1))
+            multi = np.flatnonzero(~single)
+            if multi.size:
+                # rows of the merged groups, in order, and their group within `multi`
+                lens = ct[multi]
+                rows = np.repeat(st[multi], lens) + (np.arange(lens.sum())
+                                                      - np.repeat(np.cumsum(lens) - lens, lens))
+                s = src[rows]
+                w = w_old[s]
+                f = self._store.features(np.ascontiguousarray(s)).astype(np.float64) * w[:, None]
+                bounds = np.r_[0, np.cumsum(lens)[:-1]]
+                wsum = np.add.reduceat(w, bounds)
+                fmean = (np.add.reduceat(f, bounds, axis=0) / wsum[:, None]).astype(np.float32)
+                f16 = fmean.astype(np.float16)
+                sc, cl = _core.FeatureStore.normalized_entropy(
+                    np.ascontiguousarray(self.head.logits(f16.astype(np.float32))))
+                weight[multi] = wsum.astype(np.float32)
+                score[multi] = np.clip(sc, 0.0, 1.0)
+                classes[multi] = cl
+                conv[multi] = np.minimum.reduceat(old["converged"][s], bounds)
+                feats[multi] = f16
+            store.add_cells(gx, gy, weight, score, classes, conv, feats)
+        self._store = store
+        self._anchor = GridGeometry(1, 1, r1, ox1, oy1)
+        self._set_window(geometry)
+        return {"cells_before": k, "cells_after": int(starts.size),
+                "merged": int(np.count_nonzero(counts > 1)),
+                "split": int(np.count_nonzero(n > 1))}
 
     # -- convergence checkpoints --------------------------------------------------------------
     def checkpoint(self) -> dict[str, int]:
@@ -362,13 +488,37 @@ class SemanticMap:
 
     # -- on another aligned geometry (metrics) ------------------------------------------------
     def slots_on(self, geometry: GridGeometry) -> np.ndarray:
-        """int64 (H, W) slots of every stored cell on another aligned ``geometry`` (-1 none),
-        including cells outside the map's current grid."""
-        ox, oy = self._lattice_offset(geometry)
+        """int64 (H, W) slots of every stored cell on another ``geometry`` (-1 none), including
+        cells outside the map's current grid. On the map's lattice each stored cell lands in its
+        own cell; on any other lattice each cell of ``geometry`` shows the stored cell under its
+        centre (metrics on a grid the map has not followed yet never fail)."""
         cells = self._store.cell_arrays()
+        out = np.full(geometry.shape, -1, dtype=np.int64)
+        if not self.is_on_lattice(geometry):
+            # another lattice: each cell of ``geometry`` takes the stored cell under its centre
+            a = self._anchor
+            cyy, cxx = np.mgrid[0:geometry.height, 0:geometry.width]
+            x, y = geometry.cell_center(cxx.ravel(), cyy.ravel())
+            gx = np.floor((x - a.origin_x_m) / a.resolution_m).astype(np.int64)
+            gy = np.floor((y - a.origin_y_m) / a.resolution_m).astype(np.int64)
+            sx = cells["gx"].astype(np.int64)
+            sy = cells["gy"].astype(np.int64)
+            if sx.size == 0:
+                return out
+            bx, by = min(sx.min(), gx.min()), min(sy.min(), gy.min())
+            span = int(max(sx.max(), gx.max()) - bx) + 1
+            skey = (sy - by) * span + (sx - bx)
+            order = np.argsort(skey)
+            skey = skey[order]
+            qkey = (gy - by) * span + (gx - bx)
+            pos = np.clip(np.searchsorted(skey, qkey), 0, skey.size - 1)
+            hit = skey[pos] == qkey
+            flat = out.reshape(-1)
+            flat[hit] = order[pos[hit]]
+            return out
+        ox, oy = self._lattice_offset(geometry)
         cx = cells["gx"].astype(np.int64) - ox
         cy = cells["gy"].astype(np.int64) - oy
-        out = np.full(geometry.shape, -1, dtype=np.int64)
         inside = geometry.contains(cx, cy)
         out[cy[inside], cx[inside]] = np.nonzero(inside)[0]
         return out

@@ -264,14 +264,34 @@ class SemanticGrids:
                                  f"not match the grid {shape}")
 
     def aligned_to(self, geometry: GridGeometry) -> SemanticGrids:
-        """The same cells on another aligned geometry (a grown or shifted occupancy grid): cells
-        not covered score 1, are not converged and hold no feature."""
+        """The same cells on another geometry (a grown or shifted occupancy grid): cells not
+        covered score 1, are not converged and hold no feature. A geometry off this one's
+        lattice (an external SLAM's sub-cell shift or another resolution, before the semantic
+        mapper has followed it) takes, per cell, the cell under its centre."""
         if geometry == self.geometry:
             return self
+        resample = resample_aligned if self.geometry.is_aligned_with(geometry) \
+            else resample_nearest
         return SemanticGrids(geometry,
-                             resample_aligned(self.score, self.geometry, geometry, 1.0),
-                             resample_aligned(self.converged, self.geometry, geometry, 0),
-                             resample_aligned(self.has_feature, self.geometry, geometry, False))
+                             resample(self.score, self.geometry, geometry, 1.0),
+                             resample(self.converged, self.geometry, geometry, 0),
+                             resample(self.has_feature, self.geometry, geometry, False))
+
+
+def resample_nearest(values: np.ndarray, src: GridGeometry, dst: GridGeometry,
+                     fill) -> np.ndarray:
+    """``values`` (on ``src``) sampled at the centres of ``dst``'s cells (any lattice)."""
+    values = np.asarray(values)
+    out = np.full(dst.shape, fill, dtype=values.dtype)
+    if src.size == 0 or dst.size == 0:
+        return out
+    x, y = dst.cell_center(np.arange(dst.width), np.arange(dst.height))
+    cx, _ = src.world_to_cell(x, np.zeros_like(x))
+    _, cy = src.world_to_cell(np.zeros_like(y), y)
+    okx = (cx >= 0) & (cx < src.width)
+    oky = (cy >= 0) & (cy < src.height)
+    out[np.ix_(oky, okx)] = values[np.ix_(cy[oky], cx[okx])]
+    return out
 
 
 def resample_aligned(values: np.ndarray, src: GridGeometry, dst: GridGeometry,

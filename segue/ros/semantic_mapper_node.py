@@ -83,6 +83,15 @@ class SemanticMapperNodeConfig:
     projection: ProjectionConfig = field(default_factory=ProjectionConfig)
     map: SemanticMapConfig = field(default_factory=SemanticMapConfig)
     map_frame: str = "map"
+    #: frame whose z is the height of a point (projection.max_height_m): the robot's ground
+    #: frame (``base_footprint``), immune to a 3D SLAM's z drift; "" = absolute map z
+    ground_frame: str = ""
+    #: odometry frame: a jump of ``map_frame -> odom_frame`` between two fused sets past
+    #: ``loop_closure_jump_m`` or ``loop_closure_jump_rad`` is logged as a loop closure (or a
+    #: relocalisation); "" = not watched
+    odom_frame: str = "odom"
+    loop_closure_jump_m: float = 0.10  #: translation jump threshold [m]
+    loop_closure_jump_rad: float = 0.05  #: yaw jump threshold [rad]
     sync_slop_s: float = 0.05  #: camera and cloud stamps may differ by this much [s]
     sync_queue_size: int = 10  #: messages per input kept for matching
     tf_timeout_s: float = 0.5  #: the worker waits this long for a transform [s, wall]
@@ -107,6 +116,8 @@ class SemanticMapperNodeConfig:
         check(self.publish_period_s >= 0, "publish_period_s must be >= 0")
         check(self.checkpoint_period_s >= 0, "checkpoint_period_s must be >= 0")
         check(self.stats_period_s > 0, "stats_period_s must be > 0")
+        check(self.loop_closure_jump_m > 0, "loop_closure_jump_m must be > 0")
+        check(self.loop_closure_jump_rad > 0, "loop_closure_jump_rad must be > 0")
         for name in ("simulated", "dinov2"):
             check(isinstance(getattr(self, name), dict), f"{name} must be a mapping")
 
@@ -146,6 +157,8 @@ class _Counters:
     failed_by: dict = field(default_factory=dict)
     points_fused: int = 0
     last_processing_s: float = float("nan")
+    map_resamples: int = 0  #: grids off the semantic map's lattice (resampled onto them)
+    loop_closures: int = 0  #: jumps of map -> odom past the thresholds
 
     def fail(self, why: str) -> None:
         self.failed += 1
@@ -170,6 +183,7 @@ class SemanticMapperNode:
         self._last_checkpoint_s: float | None = None
         self._last_stats = time.monotonic()
         self._occ_msg = None
+        self._T_map_odom: np.ndarray | None = None  # the last fused set's map -> odom
 
         self.tf = tf2_ros.Buffer(cache_time=rospy.Duration(c.tf_cache_s))
         self._tf_listener = tf2_ros.TransformListener(self.tf)
@@ -246,7 +260,58 @@ class SemanticMapperNode:
                 self.occupancy = occupancy_from_msg(msg)
             except ValueError as exc:
                 rospy.logwarn_throttle(10.0, f"semantic_mapper: map dropped: {exc}")
+            else:
+                self._follow(self.occupancy)
         return self.occupancy
+
+    def _follow(self, occupancy: OccupancyGrid) -> None:
+        """Keep the semantic map on the occupancy grid's geometry (map lock held): re-index on
+        growth, resample when the grid left the map's lattice (an external SLAM's fractional
+        origin shift or a new resolution); every fused feature is kept."""
+        smap = self.smap
+        g = occupancy.geometry
+        if smap is None or g.size == 0 or g == smap.geometry:
+            return
+        if smap.is_on_lattice(g):
+            smap.align_to(g)
+            return
+        old = smap.geometry
+        info = smap.resample_to(g)
+        self.counters.map_resamples += 1
+        rospy.loginfo_throttle(
+            10.0, "semantic_mapper: map left the semantic map's lattice (%.4g m at (%.4f, %.4f) "
+            "-> %.4g m at (%.4f, %.4f)): resampled %d cells onto %d (%d merged, %d split); %d "
+            "resamplings so far", old.resolution_m, old.origin_x_m, old.origin_y_m,
+            g.resolution_m, g.origin_x_m, g.origin_y_m, info["cells_before"],
+            info["cells_after"], info["merged"], info["split"], self.counters.map_resamples)
+
+    def _watch_map_odom(self, stamp: rospy.Time) -> None:
+        """Log a loop closure: a jump of map -> odom between two fused sets past the stated
+        thresholds. Features fused before it stay at the map coordinates they were fused at
+        (docs/ros_api.md, "External map"); later frames fuse at the corrected poses."""
+        c = self.config
+        if not c.odom_frame:
+            return
+        try:
+            t = self.tf.lookup_transform(c.map_frame, c.odom_frame, stamp,
+                                         rospy.Duration(c.tf_timeout_s))
+        except tf2_ros.TransformException:
+            return
+        T = transform_to_T(t.transform)
+        last, self._T_map_odom = self._T_map_odom, T
+        if last is None:
+            return
+        d = float(np.linalg.norm(T[:3, 3] - last[:3, 3]))
+        dyaw = float(np.arctan2(T[1, 0], T[0, 0]) - np.arctan2(last[1, 0], last[0, 0]))
+        dyaw = abs(float(np.arctan2(np.sin(dyaw), np.cos(dyaw))))
+        if d > c.loop_closure_jump_m or dyaw > c.loop_closure_jump_rad:
+            self.counters.loop_closures += 1
+            rospy.logwarn("semantic_mapper: loop closure at t=%.2f s: %s -> %s jumped %.3f m, "
+                          "%.1f deg (thresholds %.3f m, %.1f deg; %d so far); the %d cells fused "
+                          "before it stay where they were fused", stamp.to_sec(), c.map_frame,
+                          c.odom_frame, d, np.degrees(dyaw), c.loop_closure_jump_m,
+                          np.degrees(c.loop_closure_jump_rad), self.counters.loop_closures,
+                          self.smap.num_observed_cells if self.smap is not None else 0)
 
     def _lookup(self, frame: str, stamp: rospy.Time) -> np.ndarray:
         t = self.tf.lookup_transform(self.config.map_frame, frame, stamp,
@@ -267,6 +332,9 @@ class SemanticMapperNode:
         try:
             camera = camera_from_msg(info)
             T_map_cam = self._lookup(image.header.frame_id, image.header.stamp)
+            T_ground_map = None
+            if c.ground_frame:
+                T_ground_map = invert(self._lookup(c.ground_frame, image.header.stamp))
             cloud = named.get("cloud")
             T_map_lidar = points = None
             if cloud is not None:
@@ -296,14 +364,15 @@ class SemanticMapperNode:
         if c.projection_source == "lidar":
             T_cam_lidar = invert(T_map_cam) @ T_map_lidar
             proj = project_points(points, camera, T_cam_lidar, T_map_lidar, features,
-                                  c.projection)
+                                  c.projection, T_ground_map=T_ground_map)
         else:
-            proj = project_depth(frame, features, c.projection)
+            proj = project_depth(frame, features, c.projection, T_ground_map=T_ground_map)
+        self._watch_map_odom(image.header.stamp)
         with self._map_lock:
             if self.smap is None:
                 self.smap = SemanticMap(occupancy.geometry, self.head, c.map,
                                         extractor_name=c.extractor)
-            self.smap.align_to(occupancy.geometry)
+            self._follow(self._latest_occupancy())  # a map that came during extraction
             stats = self.smap.integrate_projection(proj)
             self.counters.fused += 1
             self.counters.points_fused += stats.points_fused
@@ -331,7 +400,8 @@ class SemanticMapperNode:
         k = self.counters
         out.update(frames_received=k.received, frames_fused=k.fused, frames_dropped=k.dropped,
                    frames_failed=k.failed, failed_by=dict(k.failed_by),
-                   points_fused=k.points_fused, last_processing_s=k.last_processing_s)
+                   points_fused=k.points_fused, last_processing_s=k.last_processing_s,
+                   map_resamples=k.map_resamples, loop_closures=k.loop_closures)
         return out
 
     def _publish(self, stamp: rospy.Time) -> None:

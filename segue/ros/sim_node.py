@@ -209,9 +209,35 @@ class SimNode:
         if c.serve_move_base:
             self.nav = NavigationServer(c.navigation)
             self.move_base = MoveBaseServer(self.nav, self._resolve_frame, self.frames.map)
+            # goals in frames the sim does not publish (an external SLAM's map above the sim's
+            # own, e.g. the SLAM stand-in test's map -> sim_map) are resolved through tf
+            self._tf_buffer = tf2_ros.Buffer(cache_time=rospy.Duration(10.0))
+            self._tf_listener = tf2_ros.TransformListener(self._tf_buffer)
             self._map_sub = rospy.Subscriber("map", numpy_msg(OccupancyGridMsg), self._on_map,
                                              queue_size=1, buff_size=2 ** 24)
+        self._wait_topics = self._topics_to_wait_for()
         self._publish_static()
+
+    def _topics_to_wait_for(self) -> list[str]:
+        """``wait_for_subscribers``, resolved and checked at start (a bad name stops the node
+        in :func:`main`'s error handling). Without ``serve_move_base`` the node publishes no
+        ``move_base/*`` topic, so those names (config/sim.yaml waits for ``move_base/status``)
+        are dropped with a log line: with a real move_base in front, wait for its inputs
+        instead (``odometry/filtered``, as sim_explore.launch does)."""
+        from rospy.impl.registration import get_topic_manager
+
+        manager = get_topic_manager()
+        out = []
+        for name in self.config.wait_for_subscribers:
+            topic = rospy.resolve_name(name)
+            if manager.get_publisher_impl(topic) is not None:
+                out.append(topic)
+            elif self.move_base is None and "move_base/" in topic:
+                rospy.loginfo("sim: serve_move_base is false: not waiting for a subscriber on "
+                              "%s (a real move_base serves it)", topic)
+            else:
+                raise ValueError(f"wait_for_subscribers: {topic} is not published by this node")
+        return out
 
     # -- callbacks ----------------------------------------------------------------------------
     def _on_cmd_vel(self, msg: Twist) -> None:
@@ -232,7 +258,13 @@ class SimNode:
             return self.sim.T_map_odom
         if frame == f.base_link:
             return self.sim.T_map_base
-        return None
+        try:
+            t = self._tf_buffer.lookup_transform(f.map, frame, rospy.Time(0))
+        except tf2_ros.TransformException:
+            return None
+        from segue.ros.conversions import transform_to_T
+
+        return transform_to_T(t.transform)
 
     def _occupancy(self) -> OccupancyGrid:
         """The latest map as an OccupancyGrid (converted once per message)."""
@@ -314,14 +346,10 @@ class SimNode:
         e.g. ``velodyne_points``, ``move_base/status``) has a subscriber."""
         from rospy.impl.registration import get_topic_manager
 
-        topics = [rospy.resolve_name(t) for t in self.config.wait_for_subscribers]
-        if not topics:
-            return
         manager = get_topic_manager()
-        impls = {t: manager.get_publisher_impl(t) for t in topics}
-        unknown = [t for t, impl in impls.items() if impl is None]
-        if unknown:
-            raise ValueError(f"wait_for_subscribers: {unknown} are not published by this node")
+        impls = {t: manager.get_publisher_impl(t) for t in self._wait_topics}
+        if not impls:
+            return
         last_log = time.monotonic()
         while not rospy.is_shutdown():
             missing = [t for t, impl in impls.items() if impl.get_num_connections() == 0]
@@ -376,5 +404,9 @@ def main() -> None:
     except (ValueError, FileNotFoundError) as exc:
         rospy.logfatal(f"sim: {exc}")
         raise SystemExit(1) from exc
-    node.run()
+    try:
+        node.run()
+    except (ValueError, RuntimeError) as exc:
+        rospy.logfatal(f"sim: {exc}")
+        raise SystemExit(1) from exc
     exit_after_shutdown()

@@ -25,7 +25,9 @@ struct OccupancyMapperRosParams {
   double voxel_leaf_m = 0.0;       //!< PCL VoxelGrid leaf before mapping [m]; 0 = off
   int cloud_queue_size = 5;        //!< clouds waiting for their transform to the map frame
   double tf_tolerance_s = 0.0;     //!< tf2 MessageFilter tolerance [s]
-  double map_min_period_s = 0.0;   //!< at most one map message per this period [s]; 0 = each change
+  double map_min_period_s = 0.2;   //!< at most one map or map_updates message per this period [s]; 0 = each change
+  double map_full_period_s = 1.0;  //!< at most one full map per this period [s]; changes between go out as map_updates; 0 = only full maps
+  bool publish_map_updates = true; //!< publish map_updates (map_msgs/OccupancyGridUpdate) for the changed window
   bool publish_markers = true;     //!< OctoMap voxels as markers (octomap backend, when subscribed)
   double markers_period_s = 1.0;   //!< at most one marker message per this period [s]
   std::string octomap_path = "segue_octomap.bt";  //!< default file of ~save_octomap (relative: ROS_HOME)
@@ -36,8 +38,10 @@ struct OccupancyMapperRosParams {
 
 //! Subscribes to `points` (sensor_msgs/PointCloud2), filters it with PCL (NaN, body crop, voxel
 //! grid), looks up T_map_sensor in tf2 (clouds wait in a tf2 MessageFilter, drops are counted),
-//! feeds the core OccupancyMapper, and publishes `map` (nav_msgs/OccupancyGrid, latched, on
-//! change), `occupied_voxels` (visualization_msgs/MarkerArray, only while subscribed), and serves
+//! feeds the core OccupancyMapper, and publishes `map` (nav_msgs/OccupancyGrid, latched: at most
+//! every map_full_period_s, and at once when the grid grows) and `map_updates`
+//! (map_msgs/OccupancyGridUpdate, the window of the cells changed since the last message, at most
+//! every map_min_period_s), as gmapping and costmap_2d do, `occupied_voxels` (visualization_msgs/MarkerArray, only while subscribed), and serves
 //! `~save_octomap` (segue/SaveOctomap).
 class OccupancyMapperRos {
  public:

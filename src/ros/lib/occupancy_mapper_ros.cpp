@@ -3,6 +3,7 @@
 #include "segue/ros/occupancy_mapper_ros.hpp"
 
 #include <geometry_msgs/TransformStamped.h>
+#include <map_msgs/OccupancyGridUpdate.h>
 #include <message_filters/subscriber.h>
 #include <nav_msgs/OccupancyGrid.h>
 #include <pcl/filters/crop_box.h>
@@ -51,6 +52,7 @@ const OccupancyMapperRosParams& OccupancyMapperRosParams::checkValid() const {
   require(cloud_queue_size >= 1, "cloud_queue_size must be >= 1");
   require(std::isfinite(tf_tolerance_s) && tf_tolerance_s >= 0.0, "tf_tolerance_s must be >= 0");
   require(std::isfinite(map_min_period_s) && map_min_period_s >= 0.0, "map_min_period_s must be >= 0");
+  require(std::isfinite(map_full_period_s) && map_full_period_s >= 0.0, "map_full_period_s must be >= 0");
   require(std::isfinite(markers_period_s) && markers_period_s >= 0.0, "markers_period_s must be >= 0");
   require(!octomap_path.empty(), "octomap_path must not be empty");
   return *this;
@@ -104,6 +106,8 @@ std::pair<OccupancyMapperRosParams, OccupancyMapperConfig> OccupancyMapperRos::l
   r.get("cloud_queue_size", p.cloud_queue_size);
   r.get("tf_tolerance_s", p.tf_tolerance_s);
   r.get("map_min_period_s", p.map_min_period_s);
+  r.get("map_full_period_s", p.map_full_period_s);
+  r.get("publish_map_updates", p.publish_map_updates);
   r.get("publish_markers", p.publish_markers);
   r.get("markers_period_s", p.markers_period_s);
   r.get("octomap_path", p.octomap_path);
@@ -164,16 +168,21 @@ struct OccupancyMapperRos::Impl {
                             msg->header.stamp.toSec(), static_cast<int>(reason), dropped_tf);
         });
     map_pub = nh.advertise<nav_msgs::OccupancyGrid>("map", 1, /*latch=*/true);
+    if (params.publish_map_updates && params.map_full_period_s > 0.0) {
+      updates_pub = nh.advertise<map_msgs::OccupancyGridUpdate>("map_updates", 10);
+    }
     if (params.publish_markers && mapper.hasOctomap()) {
       markers_pub = nh.advertise<visualization_msgs::MarkerArray>("occupied_voxels", 1);
     }
     save_srv = pnh.advertiseService("save_octomap", &Impl::saveOctomap, this);
-    if (params.map_min_period_s > 0.0) {
-      map_timer = nh.createTimer(ros::Duration(params.map_min_period_s), [this](const ros::TimerEvent&) {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (mapper.revision() != published_revision) publishMap(last_stamp);
-      });
-    }
+    // Changes held back by the rate bound, and the full map owed after updates, go out on a timer.
+    const double tick_s = std::max(params.map_min_period_s, 0.05);
+    map_timer = nh.createTimer(ros::Duration(tick_s), [this](const ros::TimerEvent&) {
+      std::lock_guard<std::mutex> lock(mutex);
+      const ros::Time now = ros::Time::now();
+      if (!rateDue(now)) return;
+      if (mapper.revision() != published_revision || (full_owed && fullDue(now))) publishMap(last_stamp);
+    });
     ROS_INFO("occupancy_mapper: backend %s, %.3f m cells, band [%.2f, %.2f] m, max range %.1f m; "
              "clouds on %s -> grid on %s (frame %s)",
              toString(c.backend).c_str(), c.resolution_m, c.obstacle_min_z_m, c.obstacle_max_z_m,
@@ -265,8 +274,7 @@ struct OccupancyMapperRos::Impl {
     last_stamp = msg->header.stamp;
 
     const ros::Time now = ros::Time::now();
-    if (mapper.revision() != published_revision &&
-        (params.map_min_period_s <= 0.0 || (now - last_map_pub).toSec() >= params.map_min_period_s)) {
+    if (mapper.revision() != published_revision && rateDue(now)) {
       publishMap(msg->header.stamp);
     }
     if (markers_pub && markers_pub.getNumSubscribers() > 0 &&
@@ -283,22 +291,85 @@ struct OccupancyMapperRos::Impl {
                       mapper.geometry().width, mapper.geometry().height);
   }
 
+  //! map_min_period_s has passed since the last map or map_updates message (or the clock jumped
+  //! back past it).
+  bool rateDue(const ros::Time& now) const {
+    return params.map_min_period_s <= 0.0 || now < last_map_pub ||
+           (now - last_map_pub).toSec() >= params.map_min_period_s;
+  }
+
+  bool fullDue(const ros::Time& now) const {
+    return last_full_pub.isZero() || (now - last_full_pub).toSec() >= params.map_full_period_s ||
+           now < last_full_pub;  // the clock jumped back (bag loop, sim restart)
+  }
+
+  //! A full `map` when one is due (first map, grown grid, map_full_period_s elapsed, updates
+  //! off), else a `map_updates` message with the bounding window of the cells that differ from
+  //! what subscribers hold (nothing when no cell changed).
   void publishMap(const ros::Time& stamp) {
     const GridGeometry& g = mapper.geometry();
-    nav_msgs::OccupancyGrid msg;
-    msg.header.frame_id = params.map_frame;
-    msg.header.stamp = stamp;
-    msg.info.map_load_time = stamp;
-    msg.info.resolution = static_cast<float>(g.resolution_m);
-    msg.info.width = static_cast<uint32_t>(g.width);
-    msg.info.height = static_cast<uint32_t>(g.height);
-    msg.info.origin.position.x = g.origin_x_m;
-    msg.info.origin.position.y = g.origin_y_m;
-    msg.info.origin.orientation.w = 1.0;
-    msg.data = mapper.data();
-    map_pub.publish(msg);
+    const ros::Time now = ros::Time::now();
+    const bool same_geometry = g.width == sent_geometry.width && g.height == sent_geometry.height &&
+                               g.resolution_m == sent_geometry.resolution_m &&
+                               g.origin_x_m == sent_geometry.origin_x_m &&
+                               g.origin_y_m == sent_geometry.origin_y_m;
+    if (!updates_pub || !same_geometry || sent_data.empty() || fullDue(now)) {
+      nav_msgs::OccupancyGrid msg;
+      msg.header.frame_id = params.map_frame;
+      msg.header.stamp = stamp;
+      msg.info.map_load_time = stamp;
+      msg.info.resolution = static_cast<float>(g.resolution_m);
+      msg.info.width = static_cast<uint32_t>(g.width);
+      msg.info.height = static_cast<uint32_t>(g.height);
+      msg.info.origin.position.x = g.origin_x_m;
+      msg.info.origin.position.y = g.origin_y_m;
+      msg.info.origin.orientation.w = 1.0;
+      msg.data = mapper.data();
+      map_pub.publish(msg);
+      if (updates_pub) {
+        sent_data = msg.data;
+        sent_geometry = g;
+      }
+      last_full_pub = now;
+      full_owed = false;
+      ++maps_full;
+    } else {
+      const std::vector<int8_t>& data = mapper.data();
+      const int w = g.width, h = g.height;
+      int x0 = w, y0 = h, x1 = -1, y1 = -1;
+      for (int y = 0; y < h; ++y) {
+        const int8_t* a = &data[static_cast<std::size_t>(y) * w];
+        const int8_t* b = &sent_data[static_cast<std::size_t>(y) * w];
+        if (std::equal(a, a + w, b)) continue;
+        int lo = 0, hi = w - 1;
+        while (a[lo] == b[lo]) ++lo;
+        while (a[hi] == b[hi]) --hi;
+        x0 = std::min(x0, lo);
+        x1 = std::max(x1, hi);
+        y0 = std::min(y0, y);
+        y1 = y;
+      }
+      if (x1 >= 0) {
+        map_msgs::OccupancyGridUpdate u;
+        u.header.frame_id = params.map_frame;
+        u.header.stamp = stamp;
+        u.x = x0;
+        u.y = y0;
+        u.width = static_cast<uint32_t>(x1 - x0 + 1);
+        u.height = static_cast<uint32_t>(y1 - y0 + 1);
+        u.data.reserve(static_cast<std::size_t>(u.width) * u.height);
+        for (int y = y0; y <= y1; ++y) {
+          const std::size_t row = static_cast<std::size_t>(y) * w;
+          u.data.insert(u.data.end(), data.begin() + row + x0, data.begin() + row + x1 + 1);
+          std::copy(data.begin() + row + x0, data.begin() + row + x1 + 1, sent_data.begin() + row + x0);
+        }
+        updates_pub.publish(u);
+        full_owed = true;  // `map`-only subscribers get the change with the next full map
+        ++maps_updates;
+      }
+    }
     published_revision = mapper.revision();
-    last_map_pub = ros::Time::now();
+    last_map_pub = now;
   }
 
   void publishMarkers(const ros::Time& stamp) {
@@ -365,11 +436,15 @@ struct OccupancyMapperRos::Impl {
   tf2_ros::TransformListener tf_listener;
   message_filters::Subscriber<sensor_msgs::PointCloud2> cloud_sub;
   tf2_ros::MessageFilter<sensor_msgs::PointCloud2> tf_filter;
-  ros::Publisher map_pub, markers_pub;
+  ros::Publisher map_pub, updates_pub, markers_pub;
   ros::ServiceServer save_srv;
   ros::Timer map_timer;
   std::uint64_t published_revision = 0;
-  ros::Time last_stamp, last_map_pub, last_markers_pub;
+  ros::Time last_stamp, last_map_pub, last_markers_pub, last_full_pub;
+  std::vector<int8_t> sent_data;  // the grid as map + map_updates subscribers hold it
+  GridGeometry sent_geometry;
+  bool full_owed = false;         // updates went out since the last full map
+  std::size_t maps_full = 0, maps_updates = 0;
   std::size_t clouds_in = 0, clouds_used = 0, dropped_tf = 0, dropped_bad = 0, dropped_rejected = 0;
   std::size_t dropped_nonfinite = 0, dropped_body = 0;
 };
