@@ -13,7 +13,9 @@ body_max_m: [0.35, 0.30, 0.60]      # includes the sensor mast
 voxel_leaf_m: 0.0           # PCL VoxelGrid leaf [m] before mapping; 0 = off (try 0.05..0.1 with octomap)
 cloud_queue_size: 5         # clouds waiting for their map transform before being dropped
 tf_tolerance_s: 0.0         # tf2 MessageFilter tolerance [s]
-map_min_period_s: 0.0       # at most one map per period [s]; 0 = publish every change
+map_min_period_s: 0.2       # at most one map or map_updates message per period [s]; 0 = every change
+map_full_period_s: 1.0      # at most one full map per period [s] while cells change; map_updates between
+publish_map_updates: true   # map_updates (map_msgs/OccupancyGridUpdate): the changed window
 publish_markers: true       # OctoMap voxels on occupied_voxels (octomap backend, only when subscribed)
 markers_period_s: 1.0       # at most one marker array per period [s]
 octomap_path: segue_octomap.bt   # default file of ~save_octomap (relative to ROS_HOME)

@@ -82,6 +82,10 @@ def test_metrics_on_a_grown_occupancy_grid(setup):
     assert metrics.coverage(smap, grid2) == pytest.approx(2 / 6)
     smap.align_to(geo2)
     assert metrics.coverage(smap, grid2) == pytest.approx(2 / 6)
-    with pytest.raises(ValueError):
-        metrics.coverage(smap, OccupancyGrid(np.zeros((3, 4), np.int8),
-                                             GridGeometry(4, 3, 1.0, 0.5, 0.0)))
+    # a grid off the map's lattice (an external SLAM's): each of its cells takes the stored
+    # cell under its centre, before and after the map follows it (resampling)
+    off = OccupancyGrid(np.zeros((3, 4), np.int8), GridGeometry(4, 3, 1.0, 0.5, 0.0))
+    before = metrics.coverage(smap, off)
+    assert 0.0 < before <= 1.0
+    smap.align_to(off.geometry)
+    assert metrics.coverage(smap, off) == pytest.approx(before)

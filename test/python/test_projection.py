@@ -242,3 +242,33 @@ def test_points_above_max_height_are_dropped_and_counted():
     assert (d.points_map[:, 2] <= 1.0).all()
     with pytest.raises(ConfigError):
         ProjectionConfig(max_height_m=0.0)
+
+
+def test_heights_from_a_ground_frame_not_map_z():
+    """With T_ground_map (the robot's base_footprint), the height band is measured in that
+    frame: a 3D SLAM whose map z drifted by +1.5 m keeps the same points as without drift."""
+    pf = ramp_features()
+    low = lidar_point_at_pixel(70.0, 60.0, 3.0)
+    high = lidar_point_at_pixel(70.0, 5.0, 3.0)
+    pts = np.array([low, high])
+    cfg = ProjectionConfig(max_height_m=1.0)
+    drift = make_T(np.eye(3), (0.0, 0.0, 1.5))  # the SLAM's map z is 1.5 m off
+    T_map_lidar = drift @ T_MAP_LIDAR
+    T_map_ground = drift @ pose2d_to_T(1.0, 2.0, 0.3)  # base_footprint under the LiDAR
+    # absolute map z drops both points (both now "above 1 m")
+    assert project_points(pts, CAM, T_CAM_LIDAR, T_map_lidar, pf, cfg).drops.kept == 0
+    proj = project_points(pts, CAM, T_CAM_LIDAR, T_map_lidar, pf, cfg,
+                          T_ground_map=invert(T_map_ground))
+    assert proj.drops.kept == 1 and proj.drops.above_height == 1
+    # the kept point keeps its map coordinates (the ground frame only measures heights)
+    np.testing.assert_allclose(proj.points_map, transform_points(T_map_lidar, np.array([low])))
+    depth = np.full((CAM.height, CAM.width), 3.0, np.float32)
+    frame = CameraFrame(np.zeros((CAM.height, CAM.width, 3), np.uint8), CAM, 0.0, depth,
+                        T_map_cam=camera_pose_in_map(T_map_lidar, T_CAM_LIDAR))
+    ref = CameraFrame(frame.rgb, CAM, 0.0, depth,
+                      T_map_cam=camera_pose_in_map(T_MAP_LIDAR, T_CAM_LIDAR))
+    c = ProjectionConfig(depth_stride_px=7, max_height_m=1.0)
+    d = project_depth(frame, pf, c, T_ground_map=invert(T_map_ground))
+    assert d.drops.kept == project_depth(ref, pf, c).drops.kept > 0
+    with pytest.raises(ValueError, match="T_ground_map"):
+        project_points(pts, CAM, T_CAM_LIDAR, T_map_lidar, pf, cfg, T_ground_map=np.eye(3))

@@ -163,6 +163,17 @@ def test_resample_aligned_against_a_cellwise_reference(rng):
     big = grids.aligned_to(GridGeometry(20, 15, 0.05, -0.20, -0.40))
     assert big.score[0, 0] == 1.0 and big.converged[0, 0] == 0 and not big.has_feature[0, 0]
     assert big.has_feature.sum() == src.size
+    # off the lattice (an external SLAM's map before the semantic mapper followed it): each
+    # cell takes the cell under its centre, the same rule as the loop above
+    for dst in (GridGeometry(5, 5, 0.05, 0.013, -0.02), GridGeometry(4, 3, 0.1, -0.03, 0.011)):
+        off = grids.aligned_to(dst)
+        for cy in range(dst.height):
+            for cx in range(dst.width):
+                x, y = dst.cell_center(cx, cy)
+                sx, sy = src.world_to_cell(x, y)
+                inside = bool(src.contains(sx, sy))
+                assert off.has_feature[cy, cx] == inside
+                assert off.score[cy, cx] == (values[sy, sx] if inside else 1.0)
 
 
 # -- point clouds -----------------------------------------------------------------------------

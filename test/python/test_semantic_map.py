@@ -178,12 +178,20 @@ def test_growth_and_shift_keep_every_feature(rng):
     assert smap.num_observed_cells == n + 1
 
 
-def test_align_to_rejects_misaligned_grids(rng):
-    smap = SemanticMap(GEO, make_head(rng))
-    with pytest.raises(ValueError, match="whole number"):
-        smap.align_to(GridGeometry(40, 30, 0.1, -2.03, -1.5))
-    with pytest.raises(ValueError, match="resolution"):
-        smap.align_to(GridGeometry(40, 30, 0.05, -2.0, -1.5))
+def test_align_to_follows_misaligned_grids(rng):
+    """Off the lattice or at another resolution the map resamples (test_semantic_map_resample
+    has the details) instead of refusing, as it did before external maps."""
+    head = make_head(rng)
+    smap = SemanticMap(GEO, head)
+    smap.integrate(*random_frame(rng, 300, head.feature_dim, GEO))
+    n = smap.num_observed_cells
+    g1 = GridGeometry(40, 30, 0.1, -2.03, -1.5)
+    assert not smap.is_on_lattice(g1)
+    smap.align_to(g1)
+    assert smap.geometry == g1 and smap.num_observed_cells == n
+    g2 = GridGeometry(80, 60, 0.05, -2.03, -1.5)
+    smap.align_to(g2)
+    assert smap.geometry == g2 and smap.num_observed_cells == 4 * n
 
 
 def test_convergence_ratio_test_on_every_update(rng):

@@ -119,9 +119,9 @@ def test_rescaled_005_to_01_keeps_coverage(rng):
     head = make_head(rng)
     smap = filled_map(rng, head)
     x, y, _, _, _ = stored(smap)
-    occ_fine = OccupancyGrid(GEO, np.zeros(GEO.shape, np.int8))
+    occ_fine = OccupancyGrid(np.zeros(GEO.shape, np.int8), GEO)
     coarse = GridGeometry(31, 21, 0.1, -1.55, -1.05)  # another resolution, off the lattice too
-    occ_coarse = OccupancyGrid(coarse, np.zeros(coarse.shape, np.int8))
+    occ_coarse = OccupancyGrid(np.zeros(coarse.shape, np.int8), coarse)
     # metrics on a grid the map has not followed yet do not fail
     cov = map_metrics.coverage(smap, occ_coarse)
     assert 0 < cov <= 1
