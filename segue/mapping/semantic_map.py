@@ -127,7 +127,6 @@ class SemanticMap:
         self.config = config or SemanticMapConfig()
         self.head = head
         self.extractor_name = extractor_name
-        c = self.config
         self._store = self._new_store()
         self._checkpoint_pose: np.ndarray | None = None  # T_map_cam of the last checkpoint
         self.num_checkpoints = 0  #: convergence checkpoints taken so far

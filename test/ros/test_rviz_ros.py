@@ -83,7 +83,7 @@ class RvizUnderXvfb(unittest.TestCase):
         layout = Path(rospkg.RosPack().get_path("segue")) / "rviz" / "segue.rviz"
         displays = layout_displays(layout)
         self.assertGreater(len(displays), 5)
-        for cls, topic, enabled, name in displays:
+        for cls, _, _, name in displays:
             self.assertIn(cls, DISPLAY_TYPES, f"display {name!r}: unknown class {cls}")
         enabled = {t for _, t, e, _ in displays if e}
         for t in MUST_BE_ENABLED:
