@@ -39,6 +39,7 @@ class SlamStandIn:
         self.t0 = None
         self.source = None
         self.maps_out = 0
+        self.last_tf = None
         self.tf = tf2_ros.TransformBroadcaster()
         self.pub = rospy.Publisher("map", OccupancyGrid, queue_size=1, latch=True)
         rospy.Subscriber(p("~source_topic", "sim_grid"), OccupancyGrid, self._on_source,
@@ -63,8 +64,9 @@ class SlamStandIn:
 
     def _on_tf(self, _event):
         now = rospy.Time.now()
-        if now.is_zero():
-            return
+        if now.is_zero() or (self.last_tf is not None and now <= self.last_tf):
+            return  # sim time has not moved since the last one (TF_REPEATED_DATA)
+        self.last_tf = now
         dx, dy = self.drift(now)
         t = TransformStamped()
         t.header.stamp = now

@@ -29,7 +29,7 @@ class SlamStandIn(unittest.TestCase):
         statuses = []
         logs = []
         rospy.Subscriber("explorer/status", ExplorationStatus, statuses.append, queue_size=100)
-        rospy.Subscriber("/rosout_agg", Log, logs.append, queue_size=1000)
+        rospy.Subscriber("/rosout", Log, logs.append, queue_size=1000)
 
         def wait_for(cond, timeout_s):
             deadline = time.monotonic() + timeout_s
@@ -68,11 +68,13 @@ class SlamStandIn(unittest.TestCase):
             k = (a - b) / 0.1
             self.assertLess(abs(k - round(k)), 0.05)
 
-        text = [lg.msg for lg in logs if lg.name == "/semantic_mapper"]
-        self.assertTrue(any("resampled" in t for t in text), "no resampling logged")
+        text = [lg.msg for lg in logs if lg.name.lstrip("/") == "semantic_mapper"]
+        names = sorted({lg.name for lg in logs})
+        self.assertTrue(any("resampled" in t for t in text),
+                        f"no resampling logged ({len(logs)} log lines from {names})")
         self.assertTrue(any("loop closure" in t for t in text), "no loop closure logged")
         self.assertFalse([t for t in text if "frame failed" in t], "frames failed with errors")
 
 
 if __name__ == "__main__":
-    rostest.rosrun("segue", "slam_standin", SlamStandIn)
+    rostest.rosrun("segue", "slam_standin_explore", SlamStandIn)
