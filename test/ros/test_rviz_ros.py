@@ -58,23 +58,20 @@ def layout_displays(path):
 
 
 def start_xvfb():
-    """Xvfb on a free display (-displayfd); returns (process, ':N')."""
-    r, w = os.pipe()
-    proc = subprocess.Popen(["Xvfb", "-displayfd", str(w), "-screen", "0", "1500x900x24",
-                             "+extension", "GLX", "-nolisten", "tcp"], pass_fds=(w,),
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    os.close(w)
-    num = b""
-    with os.fdopen(r, "rb") as f:
-        while not num.endswith(b"\n"):
-            c = f.read(1)
-            if not c:
-                break
-            num += c
-    if not num.strip():
+    """Xvfb on the first free display from :90; returns (process, ':N')."""
+    for n in range(90, 200):
+        if os.path.exists(f"/tmp/.X{n}-lock") or os.path.exists(f"/tmp/.X11-unix/X{n}"):
+            continue
+        proc = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1500x900x24", "+extension",
+                                 "GLX", "-nolisten", "tcp"], stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            if os.path.exists(f"/tmp/.X11-unix/X{n}"):
+                return proc, f":{n}"
+            time.sleep(0.1)
         proc.kill()
-        raise RuntimeError("Xvfb did not start")
-    return proc, ":" + num.decode().strip()
+    raise RuntimeError("Xvfb did not start on any display :90..:199")
 
 
 class RvizUnderXvfb(unittest.TestCase):
