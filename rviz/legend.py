@@ -1,6 +1,6 @@
 """The class colours of rviz's "Class map (ADE20K palette)" display, for docs/rviz.md.
 
-    python3 rviz/legend.py [world]      # prints the Markdown legend, writes docs/rviz_class_legend.png
+    python3 rviz/legend.py [world]   # prints the Markdown legend; writes docs/rviz_class_legend.png
 
 ``world``: ``embedded`` (default), ``small_house`` or ``bookstore``: the classes its models carry.
 The colours are ``segue.perception.ade20k.palette()``, the semantic mapper's class_markers colours.
@@ -26,7 +26,8 @@ def legend_rows(classes) -> list[tuple[int, str, str]]:
     from segue.perception import ade20k
 
     names, pal = ade20k.class_names(), ade20k.palette()
-    return [(c, names[c], "#%02x%02x%02x" % tuple(int(v) for v in pal[c])) for c in classes]
+    return [(c, names[c], "#{:02x}{:02x}{:02x}".format(*(int(v) for v in pal[c])))
+            for c in classes]
 
 
 def markdown(rows) -> str:
