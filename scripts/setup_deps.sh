@@ -25,6 +25,8 @@ packages=(
   python3-numpy python3-scipy python3-yaml python3-pil python3-opencv python3-torch
   python3-open3d python3-collada python3-matplotlib python3-tqdm python3-psutil
   python3-threadpoolctl
+  # segue.eval --scheduler: episodes on a dask.distributed cluster
+  python3-distributed
   python3-pytest python3-hypothesis
   # an optimised BLAS behind Debian's numpy and torch (without it they use the reference BLAS,
   # and a DINOv2 ViT-S/14 forward on CPU takes seconds instead of ~0.1 s)

@@ -33,14 +33,19 @@ def build_parser() -> argparse.ArgumentParser:
                          "(default: small_house bookstore)")
     ap.add_argument("--model-path", action="append", default=[], metavar="DIR",
                     help="model folder for .world paths (GAZEBO_MODEL_PATH; repeatable)")
-    ap.add_argument("--tables", nargs="+", default=list(ex.TABLES), choices=ex.TABLES,
-                    help="tables to run (default: I II III)")
+    ap.add_argument("--tables", nargs="+", default=list(ex.ALL_TABLES), choices=ex.ALL_TABLES,
+                    help="tables to run (default: I II III B; B = the package's own choices "
+                         "beyond the paper)")
     ap.add_argument("--methods", nargs="+", default=list(ex.METHODS), choices=ex.METHODS,
                     help="Table I methods (default: all six)")
-    ap.add_argument("--sweep-noscore", action="store_true",
-                    help="also sweep No Score US / IS in Tables II / III")
+    ap.add_argument("--sweep-noscore", action="store_true", default=True,
+                    help="sweep No Score US / IS in Tables II / III beside SeGuE (the default, "
+                         "as the paper's No Score columns)")
+    ap.add_argument("--no-sweep-noscore", dest="sweep_noscore", action="store_false",
+                    help="sweep SeGuE alone")
     ap.add_argument("--seeds", nargs="+", type=int, default=None,
-                    help="episode seeds (default: 0 1 2 3 4; --quick: 0)")
+                    help="episode seeds for every table (default: 10 seeds for Table I, 5 for "
+                         "II, III and B; --quick: 0)")
     ap.add_argument("--num-seeds", type=int, default=None, help="seeds 0..N-1")
     ap.add_argument("--start-pose", nargs=3, type=float, action="append", default=[],
                     metavar=("X", "Y", "YAW"),
@@ -61,6 +66,17 @@ def build_parser() -> argparse.ArgumentParser:
                     help="feature extractor (default: EpisodeConfig's, the simulated one)")
     ap.add_argument("--workers", type=int, default=runner.default_workers(),
                     help="parallel episodes (default: one per core; 0 = in this process)")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="run the episodes on this dask.distributed scheduler (tcp://host:8786) "
+                         "instead of the local process pool; same result files and resume")
+    ap.add_argument("--results", default=None, metavar="DIR",
+                    help="also export the per-episode results (episodes.jsonl/csv, summary, "
+                         "run.json, without machine paths) here (default: docs/results when "
+                         "the report is docs/results.md)")
+    ap.add_argument("--from-results", default=None, metavar="DIR",
+                    help="run nothing: rebuild tables and report from exported results (e.g. "
+                         "docs/results); figures are redrawn where --out still has the "
+                         "episodes' artifacts, else the existing ones are kept")
     ap.add_argument("--out", default=None,
                     help="results folder (default: out/eval, --quick: out/eval-quick)")
     ap.add_argument("--report", default=None,
@@ -82,6 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _resolve(args) -> dict:
     if args.num_seeds is not None and args.seeds is not None:
         raise ConfigError("give --seeds or --num-seeds, not both")
+    seeds: list[int] | dict[str, list[int]]
     if args.seeds is not None:
         seeds = list(dict.fromkeys(args.seeds))
     elif args.num_seeds is not None:
@@ -89,7 +106,7 @@ def _resolve(args) -> dict:
             raise ConfigError("--num-seeds must be >= 1")
         seeds = list(range(args.num_seeds))
     else:
-        seeds = [0] if args.quick else list(range(5))
+        seeds = [0] if args.quick else {t: list(range(n)) for t, n in ex.DEFAULT_SEEDS.items()}
     if args.start_pose and len(args.worlds) != 1:
         raise ConfigError("--start-pose needs a single world (--worlds NAME)")
     max_sim = args.max_sim_time if args.max_sim_time is not None else (
@@ -102,7 +119,11 @@ def _resolve(args) -> dict:
     names = [w.name for w in worlds]
     if len(set(names)) != len(names):
         raise ConfigError(f"worlds named twice: {names}")
-    return {"seeds": seeds, "max_sim": max_sim, "out": out, "report": rep, "worlds": worlds}
+    results = Path(args.results) if args.results else (
+        REPO_DIR / "docs" / "results" if rep.resolve() == (REPO_DIR / "docs" / "results.md")
+        .resolve() and not args.from_results else None)
+    return {"seeds": seeds, "max_sim": max_sim, "out": out, "report": rep, "worlds": worlds,
+            "results": results}
 
 
 def _settings(args, r, worlds_loaded) -> ex.Settings:
@@ -133,7 +154,13 @@ def main(argv=None) -> int:
         r = _resolve(args)
         tabs = ex.make_tables(args.tables, args.methods, args.sweep_noscore, args.quick)
         out: Path = r["out"]
-        if args.report_only:
+        if args.from_results:
+            src = Path(args.from_results)
+            info = _load_run_info(src)
+            rows = runner.ResultStore(src).load()
+            if not rows:
+                raise ConfigError(f"no results in {src} (episodes.jsonl)")
+        elif args.report_only:
             info = _load_run_info(out)
             store = runner.ResultStore(out)
             rows = store.load()
@@ -157,6 +184,7 @@ def main(argv=None) -> int:
             t0 = time.time()
             finished = [0]
             info.update({"settings": settings.to_json(), "workers": max(args.workers, 1),
+                         "scheduler": "dask.distributed" if args.scheduler else "local pool",
                          "cpu_count": os.cpu_count(), "machine": report.machine(),
                          "commit": report.git_commit(REPO_DIR), "command": command})
             info.setdefault("elapsed_s", 0.0)
@@ -165,7 +193,8 @@ def main(argv=None) -> int:
                 rows = runner.run_episodes(
                     specs, settings, out, workers=args.workers, resume=args.resume,
                     progress=not args.no_progress,
-                    on_row=lambda _row: finished.__setitem__(0, finished[0] + 1))
+                    on_row=lambda _row: finished.__setitem__(0, finished[0] + 1),
+                    scheduler=args.scheduler)
             finally:
                 info["elapsed_s"] = float(info.get("elapsed_s", 0.0)) + time.time() - t0
                 info["episodes_run"] = int(info.get("episodes_run", 0)) + finished[0]
@@ -177,9 +206,15 @@ def main(argv=None) -> int:
         tables.write_summary(tabs, names, rows, out)
         fig_dir = r["report"].parent / r["report"].stem
         figs = figures.make_figures(rows, out, names, tabs, fig_dir)
+        if args.from_results:  # figures whose artifacts are gone: keep the committed ones
+            for f in sorted(fig_dir.glob("*.png")):
+                figs.setdefault(f.stem, f)
         shown = command
-        if args.report_only and info.get("command"):
+        if (args.report_only or args.from_results) and info.get("command"):
             shown = f"{info['command']}` (report rebuilt by `{command}"
+        if r["results"] is not None:
+            runner.export_results(rows, info, r["results"])
+            tables.write_summary(tabs, names, rows, r["results"])
         report.write_report(r["report"], rows, tabs, names, figs, info, shown,
                             min_seeds=args.min_seeds)
     except ConfigError as exc:

@@ -61,14 +61,29 @@ def canonical_params(params: Any) -> str:
 
 @dataclass(frozen=True)
 class Config:
-    """A method with explicit strategy parameters (``params_json``, canonical JSON)."""
+    """A method with explicit strategy parameters (``params_json``, canonical JSON) and, for the
+    "beyond the paper" rows, overrides of the episode's configuration (``episode_json``,
+    canonical JSON of nested ``EpisodeConfig`` fields, applied by :func:`apply_overrides`)."""
 
     method: str
     params_json: str = "{}"
+    episode_json: str = "{}"
 
     @property
     def params(self) -> dict[str, Any]:
         return json.loads(self.params_json)
+
+    @property
+    def episode_overrides(self) -> dict[str, Any]:
+        return json.loads(self.episode_json)
+
+    @property
+    def identity(self) -> str:
+        """Strategy parameters, plus the episode overrides when there are any (so the paper's
+        rows keep the keys they always had)."""
+        if self.episode_json == "{}":
+            return self.params_json
+        return f"{self.params_json}|episode={self.episode_json}"
 
     @property
     def sampler_settings(self) -> dict[str, int | None]:
@@ -83,6 +98,8 @@ class Config:
     @property
     def slug(self) -> str:
         """A short file-name-safe tag of the parameters ("default", "us1000", "is2x50", hash)."""
+        if self.episode_json != "{}":
+            return f"x{zlib.crc32(self.identity.encode()):08x}"
         p = self.params
         if not p:
             return "default"
@@ -161,12 +178,65 @@ def table_iii(methods: Sequence[str] = ("segue-is",),
     return Table("III", "Importance sampling: iterations x samples per iteration", rows)
 
 
+@dataclass(frozen=True)
+class Extra:
+    """A package choice beyond the paper, as overrides of the paper configuration: strategy
+    parameters (merged into the method's) and ``EpisodeConfig`` fields (nested mappings)."""
+
+    row_id: str
+    name: str
+    why: str  #: what the choice is for (printed beside the row)
+    strategy: dict[str, Any] = field(default_factory=dict)
+    episode: dict[str, Any] = field(default_factory=dict)
+
+
+#: the package's own choices, each measured as an extra row beside the paper's configuration
+#: (SeGuE US with Table I's settings). Option names as in the strategy and episode Configs.
+EXTRAS: tuple[Extra, ...] = (
+    Extra("gate", "+ visible-cells gate (50 cells)",
+          "poses that see fewer than 50 non-converged cells score 0 (no goals for a handful of "
+          "cells)", strategy={"min_visible_cells": 50}),
+    Extra("distance-weighted", "+ distance-weighted fusion",
+          "near observations weigh more in a cell's fused feature",
+          episode={"semantic": {"fusion": "distance_weighted"}}),
+    Extra("checkpoint", "+ checkpointed convergence",
+          "the ratio test compares scores at distinct viewpoints, not frame to frame",
+          episode={"semantic": {"convergence_test": "checkpoint"}}),
+    Extra("low-beam", "+ low-beam clearing (0.45 m)",
+          "LiDAR beams clear cells only below 0.45 m: tops of low furniture stay unknown",
+          episode={"occupancy": {"clear_max_z_m": 0.45}}),
+)
+EXTRA_BASE = "segue-us"  #: the method the extras modify
+
+
+def extra_config(extra: Extra, base: str = EXTRA_BASE) -> Config:
+    params = default_config(base).params
+    params.update(extra.strategy)
+    return Config(base, canonical_params(params), canonical_params(extra.episode))
+
+
+def table_extras(extras: Sequence[Extra] = EXTRAS, base: str = EXTRA_BASE) -> Table:
+    rows = [TableRow(base, f"{DISPLAY_NAMES.get(base, base)} (the paper's configuration)",
+                     default_config(base))]
+    rows += [TableRow(f"{base}+{e.row_id}", f"{DISPLAY_NAMES.get(base, base)} {e.name}",
+                      extra_config(e, base)) for e in extras]
+    return Table("B", "Beyond the paper: the package's own choices, one at a time",
+                 tuple(rows))
+
+
+#: every table id (B = beyond the paper)
+ALL_TABLES = (*TABLES, "B")
+#: seeds per table by default (the issue: at least 10 for Table I, at least 5 for the others)
+DEFAULT_SEEDS = {"I": 10, "II": 5, "III": 5, "B": 5}
+
+
 def make_tables(tables: Sequence[str] = TABLES, methods: Sequence[str] = METHODS,
-                sweep_noscore: bool = False, quick: bool = False) -> list[Table]:
-    """The requested tables (Table I with ``methods``; sweeps for SeGuE, also No Score with
-    ``sweep_noscore``; reduced sweeps with ``quick``)."""
+                sweep_noscore: bool = True, quick: bool = False) -> list[Table]:
+    """The requested tables (Table I with ``methods``; sweeps for SeGuE and No Score, as the
+    paper's Semantic Score and No Score columns, SeGuE alone without ``sweep_noscore``; reduced
+    sweeps with ``quick``; B: the package's own choices beside the paper's configuration)."""
     for t in tables:
-        check(t in TABLES, f"unknown table {t!r}; valid: {TABLES}")
+        check(t in ALL_TABLES, f"unknown table {t!r}; valid: {ALL_TABLES}")
     out = []
     if "I" in tables:
         out.append(table_i(methods))
@@ -176,7 +246,30 @@ def make_tables(tables: Sequence[str] = TABLES, methods: Sequence[str] = METHODS
     if "III" in tables:
         ms = ("segue-is", "noscore-is") if sweep_noscore else ("segue-is",)
         out.append(table_iii(ms, QUICK_IS_SWEEP if quick else IS_SWEEP))
+    if "B" in tables:
+        out.append(table_extras())
     return out
+
+
+def apply_overrides(config: Any, overrides: dict[str, Any], where: str = "") -> Any:
+    """``config`` (a frozen dataclass) with nested ``overrides`` replaced; an unknown field is a
+    ConfigError naming it."""
+    import dataclasses
+
+    if not overrides:
+        return config
+    names = {f.name for f in dataclasses.fields(config)}
+    kw: dict[str, Any] = {}
+    for k, v in overrides.items():
+        path = f"{where}.{k}" if where else k
+        check(k in names, f"episode override {path!r}: {type(config).__name__} has no such "
+                          f"field; valid: {sorted(names)}")
+        cur = getattr(config, k)
+        if isinstance(v, dict) and dataclasses.is_dataclass(cur):
+            kw[k] = apply_overrides(cur, v, path)
+        else:
+            kw[k] = tuple(v) if isinstance(v, list) else v
+    return dataclasses.replace(config, **kw)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -304,7 +397,7 @@ class EpisodeSpec:
     @property
     def key(self) -> str:
         """Identity of the episode in result files (what ``--resume`` matches)."""
-        return (f"{self.world.name}|{self.config.method}|{self.config.params_json}|"
+        return (f"{self.world.name}|{self.config.method}|{self.config.identity}|"
                 f"seed={self.seed}|start={self.start_index}")
 
     @property
@@ -349,21 +442,34 @@ class Settings:
             kw["projection"] = self.projection
         if self.extractor is not None:
             kw["extractor"] = self.extractor
-        cfg = EpisodeConfig(**kw)
+        cfg = apply_overrides(EpisodeConfig(**kw), spec.config.episode_overrides)
         return dataclasses.replace(
             cfg, sim=dataclasses.replace(cfg.sim, start_pose=tuple(spec.start_pose)))
 
 
-def plan(tables: Sequence[Table], worlds: Sequence[WorldSpec], seeds: Sequence[int],
+def table_worlds(table_id: str, worlds: Sequence[WorldSpec]) -> list[WorldSpec]:
+    """The worlds a table runs in: Table I and B in every world; the sweeps (II, III) in the
+    Small House as the paper (in every world when the Small House is not among them)."""
+    if table_id in ("II", "III") and any(w.name == "small_house" for w in worlds):
+        return [w for w in worlds if w.name == "small_house"]
+    return list(worlds)
+
+
+def plan(tables: Sequence[Table], worlds: Sequence[WorldSpec],
+         seeds: Sequence[int] | dict[str, Sequence[int]],
          poses: dict[str, list[tuple[float, float, float]]]) -> list[EpisodeSpec]:
     """Every episode the tables need, without duplicates, in a stable order (world, table order,
-    seed, start pose)."""
+    seed, start pose). ``seeds`` is one list for every table or a list per table id; the sweeps
+    run in :func:`table_worlds`."""
     seen: set[str] = set()
     out: list[EpisodeSpec] = []
     for w in worlds:
         for table in tables:
+            if w not in table_worlds(table.table_id, worlds):
+                continue
+            tseeds = seeds[table.table_id] if isinstance(seeds, dict) else seeds
             for row in table.rows:
-                for seed in seeds:
+                for seed in tseeds:
                     for i, pose in enumerate(poses[w.name]):
                         spec = EpisodeSpec(w, row.config, int(seed), i,
                                            tuple(float(v) for v in pose))  # type: ignore[arg-type]

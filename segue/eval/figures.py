@@ -20,7 +20,15 @@ from typing import Any
 
 import numpy as np
 
-from segue.eval.experiments import DISPLAY_NAMES, WORLD_DISPLAY, Config, Table, default_config
+from segue.eval import paper
+from segue.eval.experiments import (
+    DISPLAY_NAMES,
+    METHODS,
+    WORLD_DISPLAY,
+    Config,
+    Table,
+    default_config,
+)
 from segue.eval.tables import aggregate, rows_for
 
 COLORS = {"frontier": "tab:gray", "rrg-nbv": "tab:brown", "noscore-us": "tab:cyan",
@@ -118,9 +126,9 @@ def _known_limits(occ: np.ndarray, geometry: np.ndarray, margin_m: float = 0.5):
 
 
 def map_figure(rows, out_dir: str | Path, world: str, path: str | Path,
-               methods: Sequence[str] = ("frontier", "segue-us"), top_classes: int = 12
-               ) -> Path | None:
-    """Occupancy + trajectory and class map of each method (see the module doc)."""
+               methods: Sequence[str] = METHODS, top_classes: int = 12) -> Path | None:
+    """Occupancy + trajectory, class map and entropy map of each method (see the module
+    doc)."""
     from matplotlib.patches import Patch
 
     from segue.perception import ade20k
@@ -135,7 +143,7 @@ def map_figure(rows, out_dir: str | Path, world: str, path: str | Path,
             picked.append((m, row, *loaded))
     if not picked:
         return None
-    fig, axes = plt.subplots(len(picked), 2, figsize=(13, 4.6 * len(picked)), squeeze=False)
+    fig, axes = plt.subplots(len(picked), 3, figsize=(19, 4.6 * len(picked)), squeeze=False)
     for i, (m, row, maps, traj) in enumerate(picked):
         occ, classes = maps["occupancy"], maps["classes"]
         ext = _extent(maps["geometry"])
@@ -161,7 +169,17 @@ def map_figure(rows, out_dir: str | Path, world: str, path: str | Path,
         top = [c for c in np.argsort(counts)[::-1][:top_classes] if counts[c] > 0]
         names, pal = ade20k.class_names(), ade20k.palette()
         ax.legend(handles=[Patch(color=pal[c] / 255.0, label=names[c]) for c in top],
-                  loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8, frameon=False)
+                  loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=7, frameon=False)
+        ax = axes[i, 2]
+        ent = np.asarray(maps["entropy_nats"], np.float32).copy()
+        ent[occ < 0] = np.nan  # unknown cells: not in the metrics
+        im = ax.imshow(ent, origin="lower", extent=ext, interpolation="nearest",
+                       cmap="viridis", vmin=0.0, vmax=math.log(150.0))
+        h = row.get("feature_entropy_nats")
+        ax.set_title(f"{DISPLAY_NAMES.get(m, m)}: entropy [nats] of known cells (ln 150 where "
+                     "no feature" + (f"; h = {h:.2f}" if h is not None else "") + ")",
+                     fontsize=10)
+        fig.colorbar(im, ax=ax, fraction=0.04)
         xl, yl = _known_limits(occ, maps["geometry"])
         for a in axes[i]:
             a.set_xlim(*xl)
@@ -169,7 +187,7 @@ def map_figure(rows, out_dir: str | Path, world: str, path: str | Path,
             a.set_xlabel("x [m]")
             a.set_ylabel("y [m]")
             a.set_aspect("equal")
-    fig.suptitle(f"{WORLD_DISPLAY.get(world, world)}: frontier exploration and SeGuE",
+    fig.suptitle(f"{WORLD_DISPLAY.get(world, world)}: the maps of every method (first seed)",
                  fontsize=12)
     return _save(fig, path)
 
@@ -198,6 +216,10 @@ def curves_figure(rows, out_dir: str | Path, world: str, table: Table, path: str
                 ax.plot(grid, mean, color=color, lw=1.6, label=f"{trow.name} (n={len(curves)})")
                 if len(curves) > 1:
                     ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.15, lw=0)
+                pv = paper.paper_value(table.table_id, world, trow.row_id)
+                target = pv.coverage if yk == "coverage" else pv.average_entropy_nats
+                if target is not None:  # the paper's final value of this method
+                    ax.axhline(target, color=color, lw=1.0, ls=":", alpha=0.9)
     if not drawn:
         plt.close(fig)
         return None
@@ -209,7 +231,8 @@ def curves_figure(rows, out_dir: str | Path, world: str, table: Table, path: str
             ax.grid(alpha=0.3)
     axes[0, 0].legend(fontsize=8, loc="lower right")
     fig.suptitle(f"{WORLD_DISPLAY.get(world, world)}: Table I methods, mean ± std over episodes "
-                 "(final values held after an episode ends)", fontsize=11)
+                 "(final values held after an episode ends); dotted: the paper's final value",
+                 fontsize=11)
     return _save(fig, path)
 
 
@@ -247,6 +270,14 @@ def sweeps_figure(rows, worlds: Sequence[str], tables: Sequence[Table], path: st
                                 label=f"{DISPLAY_NAMES.get(m, m)}, {WORLD_DISPLAY.get(w, w)}")
                     ax.set_xticks(xs, [r.config.setting for r in trows], rotation=20,
                                   fontsize=8)
+                    pv = [paper.paper_value(t.table_id, w, r.row_id) for r in trows]
+                    pys = np.array([np.nan if (v.coverage if key == "coverage" else
+                                               v.average_entropy_nats) is None else
+                                    (v.coverage if key == "coverage" else v.average_entropy_nats)
+                                    for v in pv], np.float64)
+                    if np.isfinite(pys).any():
+                        ax.plot(xs, pys, "x", ms=9, mew=2, color=COLORS.get(m),
+                                label=f"{DISPLAY_NAMES.get(m, m)}, paper")
             ax.set_ylabel(label)
             ax.set_title(f"Table {t.table_id}: {t.title}", fontsize=10)
             ax.grid(alpha=0.3)

@@ -38,9 +38,9 @@ from segue.eval.experiments import EpisodeSpec, Settings
 
 #: columns of episodes.csv, in order (episodes.json rows have the same keys)
 ROW_FIELDS = (
-    "key", "world", "method", "params", "num_samples", "iterations", "samples_per_iteration",
+    "key", "world", "method", "params", "overrides", "num_samples", "iterations", "samples_per_iteration",
     "seed", "start_index", "start_x_m", "start_y_m", "start_yaw_rad",
-    "coverage", "average_entropy_nats", "known_cells", "feature_cells",
+    "coverage", "average_entropy_nats", "feature_entropy_nats", "known_cells", "feature_cells",
     "path_length_m", "sim_time_s", "wall_time_s",
     "planning_time_s", "planning_calls", "planning_ms_median", "planning_ms_max",
     "termination", "terminated_by_explorer", "explorer_state",
@@ -70,6 +70,7 @@ def spec_fields(spec: EpisodeSpec, settings: Settings) -> dict[str, Any]:
         "world": spec.world.name,
         "method": spec.config.method,
         "params": spec.config.params_json,
+        "overrides": spec.config.episode_json,
         "num_samples": s["num_samples"],
         "iterations": s["iterations"],
         "samples_per_iteration": s["samples_per_iteration"],
@@ -89,6 +90,7 @@ def row_from_result(spec: EpisodeSpec, settings: Settings, result,
     with ``segue.mapping.metrics`` on the final occupancy grid and semantic map (the paper's
     definitions: share of known cells holding a feature; mean entropy in nats over known cells,
     ln 150 where a known cell has no feature)."""
+    from segue.eval.paper import feature_entropy
     from segue.mapping.metrics import summary
 
     if result.semantic_map is not None:
@@ -103,6 +105,7 @@ def row_from_result(spec: EpisodeSpec, settings: Settings, result,
     row.update({
         "coverage": _num(m["coverage"]),
         "average_entropy_nats": _num(m["average_entropy_nats"]),
+        "feature_entropy_nats": _num(feature_entropy(m["coverage"], m["average_entropy_nats"])),
         "known_cells": int(m["known_cells"]),
         "feature_cells": int(m["feature_cells"]),
         "path_length_m": _num(result.path_length_m),
@@ -300,8 +303,8 @@ def read_csv_rows(path: str | Path) -> list[dict[str, Any]]:
     ints = {"num_samples", "iterations", "samples_per_iteration", "seed", "start_index",
             "known_cells", "feature_cells", "planning_calls", "goals_sent", "goals_reached",
             "goals_failed"}
-    text = {"key", "world", "method", "params", "termination", "explorer_state", "artifacts",
-            "error"}
+    text = {"key", "world", "method", "params", "overrides", "termination", "explorer_state",
+            "artifacts", "error"}
     out = []
     with open(path, newline="") as f:
         for r in csv.DictReader(f):
@@ -398,10 +401,12 @@ class Progress:
 def run_episodes(specs: Sequence[EpisodeSpec], settings: Settings, out_dir: str | Path,
                  workers: int = 2, resume: bool = False, progress: bool = True,
                  on_row: Callable[[dict[str, Any]], None] | None = None,
-                 max_crash_retries: int = 1) -> list[dict[str, Any]]:
+                 max_crash_retries: int = 1, scheduler: Any = None) -> list[dict[str, Any]]:
     """Run the episodes not done yet (all, unless ``resume``) on ``workers`` processes
-    (``workers <= 0``: in this process, one after another) and return every row of the results
-    folder, finished and earlier ones. Rows are stored as they arrive."""
+    (``workers <= 0``: in this process, one after another), or on the dask.distributed
+    ``scheduler`` (an address such as ``tcp://host:8786``, or a cluster object), and return
+    every row of the results folder, finished and earlier ones. Rows are stored as they arrive,
+    the same files either way."""
     store = ResultStore(out_dir)
     if resume:
         store.load()
@@ -421,13 +426,96 @@ def run_episodes(specs: Sequence[EpisodeSpec], settings: Settings, out_dir: str 
             on_row(row)
 
     try:
-        if workers <= 0:
+        if scheduler is not None:
+            _run_dask(todo, settings, str(out_dir), scheduler, bars, finish)
+        elif workers <= 0:
             _run_inline(todo, settings, str(out_dir), bars, finish)
         else:
             _run_pool(todo, settings, str(out_dir), workers, bars, finish, max_crash_retries)
     finally:
         bars.close()
     return list(store.rows.values())
+
+
+def run_spec_packed(spec: EpisodeSpec, settings: Settings) -> tuple[dict[str, Any],
+                                                                   dict[str, bytes]]:
+    """Run one episode on a cluster worker: its row and its artifact files (path relative to
+    the results folder -> bytes), so that the client writes them where the local pool would,
+    with no shared file system needed."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory(prefix="segue-episode-") as tmp:
+        row = run_spec(spec, settings, tmp)
+        files = {}
+        if row.get("artifacts"):
+            folder = Path(tmp) / row["artifacts"]
+            for f in sorted(folder.iterdir()):
+                if f.is_file():
+                    files[str(Path(row["artifacts"]) / f.name)] = f.read_bytes()
+    return row, files
+
+
+def _run_dask(todo: Sequence[EpisodeSpec], settings: Settings, out_dir: str, scheduler: Any,
+              bars: Progress, finish: Callable[[dict[str, Any]], None]) -> None:
+    """Episodes as dask.distributed tasks (one per episode, not pure: each runs once); rows and
+    artifacts come back to this process, which stores them as the local pool does. A task whose
+    worker died more often than the scheduler allows becomes an error row."""
+    from distributed import Client, as_completed
+
+    if not todo:
+        return
+    saved_path = list(sys.path)
+    sys.path[:] = _child_sys_path()
+    try:
+        client = Client(scheduler)
+    finally:
+        sys.path[:] = saved_path
+    try:
+        futures = {client.submit(run_spec_packed, spec, settings, pure=False,
+                                 key=f"segue-episode-{spec.slug}-{os.getpid()}-{time.time()}"):
+                   spec for spec in todo}
+        for fut in as_completed(list(futures)):
+            spec = futures[fut]
+            try:
+                row, files = fut.result()
+            except Exception:
+                finish(error_row(spec, settings, "on the dask cluster: "
+                                 + traceback.format_exc()))
+                continue
+            for rel, data in files.items():
+                dst = Path(out_dir) / rel
+                dst.parent.mkdir(parents=True, exist_ok=True)
+                dst.write_bytes(data)
+            finish(row)
+    finally:
+        client.close()
+
+
+def export_results(rows: Sequence[dict[str, Any]], run_info: dict[str, Any],
+                   folder: str | Path) -> Path:
+    """Write the per-episode rows (``episodes.jsonl``, ``episodes.csv``, ``episodes.json``,
+    sorted by key) and ``run.json`` to ``folder`` for committing: tables and report rebuild from
+    them (``python3 -m segue.eval --from-results``). Machine paths are removed (tracebacks,
+    the command)."""
+    from segue.eval.report import sanitize
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    store = ResultStore(folder)
+    clean = []
+    for r in sorted(rows, key=lambda x: x["key"]):
+        r = dict(r)
+        if r.get("error"):
+            r["error"] = sanitize(r["error"])
+        clean.append(r)
+    store.rows = {r["key"]: r for r in clean}
+    _atomic_write(store.jsonl, "".join(json.dumps(r, sort_keys=True) + "\n" for r in clean))
+    store.write_tables()
+    info = {k: v for k, v in run_info.items()}
+    if "command" in info:
+        info["command"] = sanitize(info["command"])
+    _atomic_write(folder / "run.json", json.dumps(info, indent=1, sort_keys=True) + "\n")
+    return folder
 
 
 def _run_inline(todo: Iterable[EpisodeSpec], settings: Settings, out_dir: str, bars: Progress,

@@ -21,10 +21,19 @@ from typing import Any
 import numpy as np
 
 from segue.eval import paper
-from segue.eval.experiments import WORLD_DISPLAY, Config, Table
+from segue.eval.experiments import WORLD_DISPLAY, Config, Table, TableRow
 
-METRICS = ("coverage", "average_entropy_nats", "path_length_m", "sim_time_s", "wall_time_s",
-           "planning_ms_median")
+METRICS = ("coverage", "average_entropy_nats", "feature_entropy_nats", "path_length_m",
+           "sim_time_s", "wall_time_s", "planning_ms_median")
+
+
+def row_value(row: dict[str, Any], key: str) -> float | None:
+    """A metric of a row; h (``feature_entropy_nats``) from C and E for rows written before the
+    column existed."""
+    v = row.get(key)
+    if v is None and key == "feature_entropy_nats":
+        v = paper.feature_entropy(row.get("coverage"), row.get("average_entropy_nats"))
+    return None if v is None else float(v)
 
 
 @dataclass
@@ -43,7 +52,8 @@ class Stats:
 
 def rows_for(rows: Iterable[dict[str, Any]], world: str, config: Config) -> list[dict[str, Any]]:
     return [r for r in rows if r["world"] == world and r["method"] == config.method
-            and r["params"] == config.params_json]
+            and r["params"] == config.params_json
+            and (r.get("overrides") or "{}") == config.episode_json]
 
 
 def mean_std(values: Sequence[float]) -> tuple[float, float]:
@@ -62,7 +72,7 @@ def aggregate(rows: Iterable[dict[str, Any]], world: str, config: Config) -> Sta
     st.terminations = dict(Counter(str(r.get("termination")) for r in ok))
     st.seeds = sorted({int(r["seed"]) for r in ok})
     for k in METRICS:
-        vals = [float(r[k]) for r in ok if r.get(k) is not None]
+        vals = [v for v in (row_value(r, k) for r in ok) if v is not None]
         st.values[k] = vals
         st.mean[k], st.std[k] = mean_std(vals)
     return st
@@ -78,37 +88,48 @@ def fmt_mean_std(mean: float, std: float, digits: int) -> str:
 
 
 def _paper_cell(value: float | None, digits: int = 3) -> str:
-    return "n/a" if value is None else f"{value:.{digits}f}"
+    return paper.NOT_AVAILABLE if value is None else f"{value:.{digits}f}"
 
 
-NA_NOTE = ("paper: the paper's own number, single runs; n/a = not available offline (the "
-           "paper's tables could not be read here, see segue/eval/paper.py).")
+NA_NOTE = ("paper: the paper's own number (single runs; – where the paper has none: its sweeps "
+           "ran in the Small House only). h: mean entropy of the known cells that hold a "
+           "feature, h = (E - (1 - C) ln 150) / C, for the paper's rows from its C and E.")
+
+
+def _bold_best(stats, key: str, higher: bool):
+    vals = [s.mean[key] for s in stats if s.n and math.isfinite(s.mean[key])]
+    if not vals:
+        return None
+    return max(vals) if higher else min(vals)
+
+
+def _metric_cell(s: Stats, key: str, best: float | None, digits: int = 3) -> str:
+    cell = fmt_mean_std(s.mean[key], s.std[key], digits)
+    if best is not None and s.n and math.isfinite(s.mean[key]) and np.isclose(s.mean[key], best):
+        cell = f"**{cell}**"
+    return cell
 
 
 def world_table(table: Table, world: str, rows: Sequence[dict[str, Any]]) -> list[str]:
-    """Markdown lines of one table in one world."""
+    """Markdown lines of one table in one world (one line per configuration)."""
     stats = [(r, aggregate(rows, world, r.config)) for r in table.rows]
-    covs = [s.mean["coverage"] for _, s in stats if math.isfinite(s.mean["coverage"])]
-    ents = [s.mean["average_entropy_nats"] for _, s in stats
-            if math.isfinite(s.mean["average_entropy_nats"])]
-    best_cov = max(covs) if covs else None
-    best_ent = min(ents) if ents else None
-    head = ("| Method | Coverage ↑ | paper | Avg. entropy [nats] ↓ | paper | Path length [m] | "
-            "Time to end [sim s] | Ended by explorer | Wall [s] | Planning [ms] | n |")
-    lines = [head, "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    only = [s for _, s in stats]
+    best_c = _bold_best(only, "coverage", True)
+    best_e = _bold_best(only, "average_entropy_nats", False)
+    head = ("| Method | Coverage ↑ | paper | Avg. entropy [nats] ↓ | paper | h [nats] | paper h | "
+            "Path length [m] | Time to end [sim s] | Ended by explorer | Wall [s] | "
+            "Planning [ms] | n |")
+    lines = [head, "| --- |" + " ---: |" * 12]
     for row, s in stats:
         pv = paper.paper_value(table.table_id, world, row.row_id)
-        cov = fmt_mean_std(s.mean["coverage"], s.std["coverage"], 3)
-        ent = fmt_mean_std(s.mean["average_entropy_nats"], s.std["average_entropy_nats"], 3)
-        if best_cov is not None and s.n and np.isclose(s.mean["coverage"], best_cov):
-            cov = f"**{cov}**"
-        if best_ent is not None and s.n and np.isclose(s.mean["average_entropy_nats"], best_ent):
-            ent = f"**{ent}**"
         ended = f"{s.n_explorer_ended}/{s.n}" if s.n else "–"
         n = f"{s.n}" + (f" (+{s.n_errors} failed)" if s.n_errors else "")
         lines.append(
-            f"| {row.name} | {cov} | {_paper_cell(pv.coverage)} | {ent} | "
+            f"| {row.name} | {_metric_cell(s, 'coverage', best_c)} | "
+            f"{_paper_cell(pv.coverage)} | {_metric_cell(s, 'average_entropy_nats', best_e)} | "
             f"{_paper_cell(pv.average_entropy_nats)} | "
+            f"{fmt_mean_std(s.mean['feature_entropy_nats'], s.std['feature_entropy_nats'], 3)} | "
+            f"{_paper_cell(pv.feature_entropy_nats)} | "
             f"{fmt_mean_std(s.mean['path_length_m'], s.std['path_length_m'], 1)} | "
             f"{fmt_mean_std(s.mean['sim_time_s'], s.std['sim_time_s'], 0)} | {ended} | "
             f"{fmt_mean_std(s.mean['wall_time_s'], s.std['wall_time_s'], 0)} | "
@@ -117,20 +138,74 @@ def world_table(table: Table, world: str, rows: Sequence[dict[str, Any]]) -> lis
     return lines
 
 
+def _pairs(table: Table) -> list[tuple[str, TableRow | None, TableRow | None]]:
+    """A sweep's rows as (setting, Semantic Score row, No Score row), in sweep order."""
+    out: dict[str, list[TableRow | None]] = {}
+    for r in table.rows:
+        slot = out.setdefault(r.config.setting, [None, None])
+        slot[0 if r.config.method.startswith("segue") else 1] = r
+    return [(k, a, b) for k, (a, b) in out.items()]
+
+
+def sweep_table(table: Table, world: str, rows: Sequence[dict[str, Any]]) -> list[str]:
+    """Markdown lines of a sweep (Table II or III) in the paper's layout: per setting the
+    Semantic Score (SeGuE) and No Score columns side by side, ours and the paper's, with h and
+    Welch's p of SeGuE against No Score."""
+    from segue.eval.report import welch_p
+
+    pairs = _pairs(table)
+    sts = [(k, aggregate(rows, world, a.config) if a else Stats(),
+            aggregate(rows, world, b.config) if b else Stats(), a, b) for k, a, b in pairs]
+    for st in (1, 2):
+        for _, *x in sts:
+            for key in METRICS:
+                x[st - 1].mean.setdefault(key, math.nan)
+                x[st - 1].std.setdefault(key, math.nan)
+    head = ("| Setting | SeGuE C ↑ | paper | SeGuE E ↓ | paper | SeGuE h | paper | "
+            "No Score C ↑ | paper | No Score E ↓ | paper | No Score h | paper | p (C) | p (E) "
+            "| n |")
+    lines = [head, "| --- |" + " ---: |" * 15]
+    for k, sa, sb, a, b in sts:
+        pa = paper.paper_value(table.table_id, world, a.row_id) if a else paper.PaperValue()
+        pb = paper.paper_value(table.table_id, world, b.row_id) if b else paper.PaperValue()
+        cells = [k]
+        for s, pv in ((sa, pa), (sb, pb)):
+            cells += [fmt_mean_std(s.mean["coverage"], s.std["coverage"], 3),
+                      _paper_cell(pv.coverage),
+                      fmt_mean_std(s.mean["average_entropy_nats"],
+                                   s.std["average_entropy_nats"], 3),
+                      _paper_cell(pv.average_entropy_nats),
+                      fmt_mean_std(s.mean["feature_entropy_nats"],
+                                   s.std["feature_entropy_nats"], 3),
+                      _paper_cell(pv.feature_entropy_nats)]
+        for key in ("coverage", "average_entropy_nats"):
+            p = welch_p(sa.values.get(key, []), sb.values.get(key, []))
+            cells.append(f"{p:.2g}" if math.isfinite(p) else "–")
+        cells.append(f"{sa.n} / {sb.n}")
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
 def markdown_tables(tables: Sequence[Table], worlds: Sequence[str],
                     rows: Sequence[dict[str, Any]], heading: str = "###") -> str:
-    """Every table in every world, as Markdown (one sub-table per world)."""
+    """Every table in every world it ran in, as Markdown (one sub-table per world)."""
     out: list[str] = []
     for t in tables:
         out.append(f"{heading} Table {t.table_id}: {t.title}")
         out.append("")
-        for w in worlds:
+        sweep = t.table_id in ("II", "III")
+        ws = [w for w in worlds if not sweep or "small_house" not in worlds
+              or w == "small_house"]
+        for w in ws:
+            if not any(rows_for(rows, w, r.config) for r in t.rows):
+                continue
             out.append(f"**{WORLD_DISPLAY.get(w, w)}**")
             out.append("")
-            out.extend(world_table(t, w, rows))
+            out.extend(sweep_table(t, w, rows) if sweep else world_table(t, w, rows))
             out.append("")
-        out.append(NA_NOTE + " Wall and planning times: mean ± std of each episode's total "
-                   "wall time and median planning-step time.")
+        out.append(NA_NOTE + (" p: Welch's two-sided p of SeGuE against No Score at that "
+                              "setting." if sweep else " Wall and planning times: mean ± std of "
+                              "each episode's total wall time and median planning-step time."))
         out.append("")
     return "\n".join(out)
 
@@ -146,7 +221,8 @@ def summary_records(tables: Sequence[Table], worlds: Sequence[str],
                 pv = paper.paper_value(t.table_id, w, r.row_id)
                 rec: dict[str, Any] = {"table": t.table_id, "world": w, "row": r.row_id,
                                        "name": r.name, "method": r.config.method,
-                                       "params": r.config.params_json, "n": s.n,
+                                       "params": r.config.params_json,
+                                       "overrides": r.config.episode_json, "n": s.n,
                                        "n_errors": s.n_errors,
                                        "n_explorer_ended": s.n_explorer_ended}
                 for k in METRICS:
@@ -154,6 +230,7 @@ def summary_records(tables: Sequence[Table], worlds: Sequence[str],
                     rec[f"{k}_std"] = None if not math.isfinite(s.std[k]) else s.std[k]
                 rec["paper_coverage"] = pv.coverage
                 rec["paper_average_entropy_nats"] = pv.average_entropy_nats
+                rec["paper_feature_entropy_nats"] = pv.feature_entropy_nats
                 out.append(rec)
     return out
 

@@ -79,6 +79,31 @@ class SimulatedExtractorConfig:
     border_min_quality: float = 0.4  #: q_border at the image edge
     confusion_similarity: float = 0.8  #: cosine between codes of classes in one group
     confusion_groups: tuple[tuple[str, ...], ...] = DEFAULT_CONFUSION_GROUPS
+    # --- errors that do not average away from one viewpoint (see "Instance errors" above) ---
+    #: edge of the map-frame (x, y) cells that stand in for object instances [m]: an instance is
+    #: (class, cell); 1 m is the footprint of the embedded apartment's furniture (beds, sofas,
+    #: tables, cabinets are 0.5-2 m); 0 turns every instance error off
+    instance_size_m: float = 1.0
+    #: std of the per-instance viewpoint bias, in logit units per class (the same scale as
+    #: ``noise_std``): a real model's errors on one object are correlated across frames from
+    #: one viewpoint (the same crop, the same light), so they do not average away there
+    bias_std: float = 1.0
+    #: azimuth spacing of the bias's viewpoint anchors [rad]: the bias decorrelates fully over one
+    #: spacing of viewing direction around the object (45 deg: an object's visible faces and
+    #: silhouette change over about an eighth of a turn)
+    bias_azimuth_spacing_rad: float = 0.7853981633974483
+    #: ... and over this factor of distance (2: the object's patch count quarters; a new scale)
+    bias_distance_factor: float = 2.0
+    #: share of instances labelled wrong with full confidence (another class's code, from the
+    #: instance's confusion group if it has one): DINOv2 ViT-S/14 + linear head reaches about
+    #: 80 % pixel accuracy on ADE20K; part of the error is whole objects taken for a similar class
+    wrong_instance_fraction: float = 0.05
+    #: share of instances that are hard for the model (textureless, dark, reflective, clutter):
+    #: their signal amplitude is ``hard_amplitude``, which no number of views raises, so their
+    #: fused entropy has a floor (regions with aleatoric uncertainty, the paper's convergence test
+    #: exists for them)
+    hard_instance_fraction: float = 0.15
+    hard_amplitude: float = 0.5
     compute_logits: bool = True  #: also return the head's logits on the patch grid
 
     def __post_init__(self) -> None:
@@ -92,6 +117,14 @@ class SimulatedExtractorConfig:
         check(0 <= self.border_fraction < 0.5, "border_fraction must be in [0, 0.5)")
         check(0 <= self.border_min_quality <= 1, "border_min_quality must be in [0, 1]")
         check(0 <= self.confusion_similarity < 1, "confusion_similarity must be in [0, 1)")
+        check(self.instance_size_m >= 0, "instance_size_m must be >= 0 (0 = no instance errors)")
+        check(self.bias_std >= 0, "bias_std must be >= 0")
+        check(0 < self.bias_azimuth_spacing_rad <= 2 * np.pi,
+              "bias_azimuth_spacing_rad must be in (0, 2 pi]")
+        check(self.bias_distance_factor > 1, "bias_distance_factor must be > 1")
+        check(0 <= self.wrong_instance_fraction <= 1, "wrong_instance_fraction must be in [0, 1]")
+        check(0 <= self.hard_instance_fraction <= 1, "hard_instance_fraction must be in [0, 1]")
+        check(0 <= self.hard_amplitude <= 1, "hard_amplitude must be in [0, 1]")
         groups = tuple(tuple(g) for g in self.confusion_groups)
         seen: set[str] = set()
         names = set(ade20k.class_names())
@@ -185,6 +218,35 @@ def _rays(camera: PinholeCamera) -> np.ndarray:
     return rays
 
 
+_BIAS_TABLE_ROWS = 8192  #: random vectors the viewpoint biases are drawn from (hashed)
+_M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
+
+
+def _mix(x: np.ndarray) -> np.ndarray:
+    """splitmix64's finaliser on uint64 arrays (wrapping arithmetic): a seeded hash."""
+    x = np.asarray(x, np.uint64)
+    with np.errstate(over="ignore"):
+        x = (x ^ (x >> np.uint64(30))) * _M1
+        x = (x ^ (x >> np.uint64(27))) * _M2
+    return x ^ (x >> np.uint64(31))
+
+
+def _uniform(keys: np.ndarray, stream: int) -> np.ndarray:
+    """A uniform [0, 1) number per key and stream."""
+    return (_mix(keys ^ _mix(np.uint64(stream))) >> np.uint64(11)).astype(np.float64) / 2.0 ** 53
+
+
+@dataclass
+class _Instances:
+    """The instance of each patch of a frame that sees a class."""
+
+    patches: np.ndarray  #: flat patch indices
+    classes: np.ndarray  #: dominant (true) class of each
+    keys: np.ndarray  #: uint64 instance hash (class, map cell, seed)
+    azimuth_rad: np.ndarray  #: direction from the patch's point to the camera, map frame
+    distance_m: np.ndarray  #: horizontal distance from the point to the camera
+
+
 class SimulatedExtractor:
     """Seeded, model-like patch features from ground-truth labels and depth."""
 
@@ -197,6 +259,9 @@ class SimulatedExtractor:
         self._head = LinearHead(self.codes, np.zeros(ade20k.NUM_CLASSES, np.float32),
                                 name=f"simulated(seed={c.seed}, N={c.feature_dim})")
         self._frames = 0
+        self._wrong: list[list[int]] | None = None
+        self._bias_table = np.random.default_rng([c.seed, 2]).standard_normal(
+            (_BIAS_TABLE_ROWS, c.feature_dim)).astype(np.float32)
 
     @property
     def head(self) -> LinearHead:
@@ -267,7 +332,12 @@ class SimulatedExtractor:
                            minlength=ph * pw * (m + 1)).reshape(ph * pw, m + 1)[:, 1:]
         npix = np.bincount(pid.ravel(), minlength=ph * pw).astype(np.float64)
         hist *= (c.signal_logit / npix)[:, None]
+        inst = self._instances(frame, q, pid, ph * pw, hist) if c.instance_size_m > 0 else None
+        if inst is not None:
+            self._instance_labels(hist, inst)
         feats = hist.astype(np.float32) @ self.codes
+        if inst is not None and c.bias_std > 0:
+            feats[inst.patches] += self._viewpoint_bias(inst)
         rng = np.random.default_rng([c.seed, 1, self._frames])
         self._frames += 1
         if c.confidence_jitter > 0:
@@ -278,6 +348,97 @@ class SimulatedExtractor:
         feats = feats.reshape(ph, pw, c.feature_dim)
         logits = self._head.logits(feats) if c.compute_logits else None
         return PatchFeatures(feats, float(s), (h, w), (0.0, 0.0), logits)
+
+    # --- instance errors ---------------------------------------------------------------------
+
+    def _instances(self, frame: CameraFrame, q: np.ndarray, pid: np.ndarray, num_patches: int,
+                   hist: np.ndarray) -> _Instances | None:
+        """The instance of each patch that sees something: its dominant class and the map-frame
+        (x, y) cell of the patch's mean depth point (camera frame = map frame without a pose)."""
+        c = self.config
+        patches = np.flatnonzero(hist.max(axis=1) > 0)
+        if patches.size == 0:
+            return None
+        depth = self._depth(frame)
+        ok = np.isfinite(depth) & (depth > 0) & (q > 0)
+        cnt = np.bincount(pid[ok], minlength=num_patches)[patches]
+        dsum = np.bincount(pid[ok], weights=depth[ok], minlength=num_patches)[patches]
+        d = dsum / np.maximum(cnt, 1)
+        rays = _rays(frame.camera)
+        s = c.stride_px
+        h, w = frame.camera.height, frame.camera.width
+        pw = -(-w // s)
+        v = np.minimum((patches // pw) * s + s // 2, h - 1)
+        u = np.minimum((patches % pw) * s + s // 2, w - 1)
+        p_cam = rays[v, u].astype(np.float64) * d[:, None]
+        T = np.eye(4) if frame.T_map_cam is None else np.asarray(frame.T_map_cam, np.float64)
+        p_map = p_cam @ T[:3, :3].T + T[:3, 3]
+        cls = hist[patches].argmax(axis=1)
+        cell = np.floor(p_map[:, :2] / c.instance_size_m).astype(np.int64)
+        key = _mix(_mix(cell[:, 0].astype(np.uint64) * np.uint64(0x9E3779B1)
+                        ^ cell[:, 1].astype(np.uint64))
+                   ^ (cls.astype(np.uint64) + np.uint64(1)) * np.uint64(0x85EBCA77)
+                   ^ np.uint64(c.seed & 0xFFFFFFFF) * np.uint64(0xC2B2AE3D27D4EB4F))
+        to_cam = T[:3, 3][None, :2] - p_map[:, :2]
+        return _Instances(patches, cls, key, np.arctan2(to_cam[:, 1], to_cam[:, 0]),
+                          np.maximum(np.hypot(to_cam[:, 0], to_cam[:, 1]), 0.05))
+
+    def _instance_labels(self, hist: np.ndarray, inst: _Instances) -> None:
+        """Wrong instances: their class's share of the patch moves to their wrong class; hard
+        instances: their class's share is scaled by ``hard_amplitude`` (in place)."""
+        c = self.config
+        rows, cls = inst.patches, inst.classes
+        share = hist[rows, cls]
+        wrong = _uniform(inst.keys, 1) < c.wrong_instance_fraction
+        hard = _uniform(inst.keys, 2) < c.hard_instance_fraction
+        if hard.any():
+            hist[rows[hard], cls[hard]] = share[hard] * c.hard_amplitude
+        if wrong.any():
+            r, k = rows[wrong], cls[wrong]
+            pick = _mix(inst.keys[wrong] ^ np.uint64(3))
+            choices = self._wrong_choices
+            other = np.array([choices[kk][int(pp % np.uint64(len(choices[kk])))]
+                              for kk, pp in zip(k, pick)], np.int64)
+            moved = hist[r, k].copy()
+            hist[r, k] = 0.0
+            hist[r, other] += moved
+
+    @property
+    def _wrong_choices(self) -> list[list[int]]:
+        """Per class, the classes a wrong instance of it is taken for: the rest of its
+        confusion group, else every other class."""
+        if self._wrong is None:
+            m = ade20k.NUM_CLASSES
+            table = [[j for j in range(m) if j != k] for k in range(m)]
+            for g in self.config.confusion_groups:
+                idx = [ade20k.class_index(n) for n in g]
+                for k in idx:
+                    table[k] = [j for j in idx if j != k]
+            self._wrong = table
+        return self._wrong
+
+    def _viewpoint_bias(self, inst: _Instances) -> np.ndarray:
+        """(P, N) float32 per-instance bias that is the same from one viewpoint and decorrelates
+        as the viewpoint moves: unit-variance random vectors at anchor viewpoints (azimuth every
+        ``bias_azimuth_spacing_rad`` around the object, distance every factor
+        ``bias_distance_factor``), blended with the square roots of bilinear weights (so the
+        variance stays ``bias_std^2`` everywhere in between)."""
+        c = self.config
+        k = max(1, int(round(2 * np.pi / c.bias_azimuth_spacing_rad)))
+        a = np.mod(inst.azimuth_rad, 2 * np.pi) * (k / (2 * np.pi))
+        b = np.log(inst.distance_m) / np.log(c.bias_distance_factor)
+        a0, b0 = np.floor(a), np.floor(b)
+        ta, tb = a - a0, b - b0
+        a0 = a0.astype(np.int64)
+        b0 = b0.astype(np.int64)
+        out = np.zeros((inst.patches.size, self.config.feature_dim), np.float32)
+        for da, db, wgt in ((0, 0, (1 - ta) * (1 - tb)), (1, 0, ta * (1 - tb)),
+                            (0, 1, (1 - ta) * tb), (1, 1, ta * tb)):
+            anchor = (np.mod(a0 + da, k).astype(np.uint64) * np.uint64(0x27D4EB2F)
+                      ^ (b0 + db + 64).astype(np.uint64) * np.uint64(0x165667B1))
+            row = _mix(inst.keys ^ _mix(anchor)) % np.uint64(_BIAS_TABLE_ROWS)
+            out += np.sqrt(wgt).astype(np.float32)[:, None] * self._bias_table[row.astype(np.int64)]
+        return c.bias_std * out
 
     def extract_batch(self, frames: Sequence[CameraFrame]) -> list[PatchFeatures]:
         """One after another (the noise sequence follows the order given)."""

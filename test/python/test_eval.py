@@ -31,21 +31,58 @@ def test_paper_sweeps_and_shared_episodes_are_planned_once():
     tabs = ex.make_tables()
     assert [t.table_id for t in tabs] == ["I", "II", "III"]
     assert [r.config.method for r in tabs[0].rows] == list(ex.METHODS)
+    # the sweeps have the paper's No Score columns
+    assert {r.config.method for r in tabs[1].rows} == {"segue-us", "noscore-us"}
+    assert {r.config.method for r in tabs[2].rows} == {"segue-is", "noscore-is"}
     poses = {"small_house": [(-6.67, -1.03, 0.0)], "bookstore": [(0.0, 0.0, 0.0), (1.0, 2.0, 0.5)]}
     specs = ex.plan(tabs, fake_worlds(), [0, 1, 2, 3, 4], poses)
     keys = [s.key for s in specs]
     assert len(keys) == len(set(keys))
-    # per world, seed and pose: 6 methods + 6 US + 6 IS, less Table I's SeGuE US (1000 samples)
-    # and SeGuE IS (2 x 50), which are Table II's and Table III's default rows
-    assert len(specs) == 16 * 5 * (1 + 2)
+    # Small House: Table I and both sweeps, each config once (Table I's US / IS rows are sweep
+    # rows); the Bookstore only runs Table I (the paper swept in the Small House only)
+    configs = {r.config for t in tabs for r in t.rows}
+    assert len(specs) == 5 * (len(configs) + 2 * 6)
     t1_us = tabs[0].rows[4].config
-    assert t1_us == ex.uniform_config("segue-us", 1000)
-    assert tabs[0].rows[5].config == ex.importance_config("segue-is", 2, 50)
-    assert t1_us.slug == "us1000" and tabs[2].rows[0].config.slug == "is2x50"
+    assert t1_us == ex.default_config("segue-us") and t1_us in {r.config for r in tabs[1].rows}
+    assert tabs[0].rows[5].config in {r.config for r in tabs[2].rows}
+    assert tabs[2].rows[0].config.slug == "is2x50"
     assert ex.Config("frontier").slug == "default"
     # every method of a world starts from the same pose
     sh = {s.start_pose for s in specs if s.world.name == "small_house"}
     assert sh == {(-6.67, -1.03, 0.0)}
+    # seeds per table: 10 for Table I, 5 for the sweeps
+    per = ex.plan(tabs, fake_worlds()[:1], {t: list(range(n)) for t, n in
+                                            ex.DEFAULT_SEEDS.items()}, poses)
+    frontier = [s for s in per if s.config.method == "frontier"]
+    sweep_only = [s for s in per if s.config == ex.uniform_config("segue-us", 10)]
+    assert len(frontier) == 10 and len(sweep_only) == 5
+    assert ex.DEFAULT_SEEDS["I"] >= 10 and min(ex.DEFAULT_SEEDS.values()) >= 5
+
+
+def test_extras_are_episode_overrides_beside_the_paper_configuration():
+    from segue.episode import EpisodeConfig
+
+    tb = ex.make_tables(["B"])[0]
+    assert tb.rows[0].config == ex.default_config("segue-us")  # the paper's configuration
+    ids = [r.row_id for r in tb.rows[1:]]
+    assert ids == ["segue-us+gate", "segue-us+distance-weighted", "segue-us+checkpoint",
+                   "segue-us+low-beam"]
+    world = ex.WorldSpec("embedded")
+    cfgs = {r.row_id: ex.Settings().episode_config(ex.EpisodeSpec(world, r.config, 0, 0,
+                                                                  (0.0, 0.0, 0.0)))
+            for r in tb.rows}
+    assert cfgs["segue-us+distance-weighted"].semantic.fusion == "distance_weighted"
+    assert cfgs["segue-us+low-beam"].occupancy.clear_max_z_m == 0.45
+    assert cfgs["segue-us+checkpoint"].semantic.convergence_test == "checkpoint"
+    assert cfgs["segue-us+gate"].strategy_params["min_visible_cells"] == 50
+    assert cfgs["segue-us+gate"].strategy_params["uniform"] == \
+        ex.default_config("segue-us").params["uniform"]
+    # the paper's row keeps its key; extras have their own
+    keys = {ex.EpisodeSpec(world, r.config, 0, 0, (0.0, 0.0, 0.0)).key for r in tb.rows}
+    assert len(keys) == len(tb.rows)
+    assert "episode=" not in ex.EpisodeSpec(world, tb.rows[0].config, 0, 0, (0, 0, 0)).key
+    with pytest.raises(ex.ConfigError, match="no such field"):
+        ex.apply_overrides(EpisodeConfig(), {"semantic": {"fusoin": "mean"}})
 
 
 def test_every_planned_config_is_a_valid_strategy():
@@ -118,7 +155,7 @@ def fake_row(world, config, seed, coverage, entropy, path=50.0, sim=300.0, explo
 
 
 #: (coverage, entropy, path) per method: SeGuE best, No Score second
-GOOD = {"frontier": (0.80, 4.4, 40.0), "rrg-nbv": (0.75, 4.5, 30.0),
+GOOD = {"frontier": (0.70, 4.4, 40.0), "rrg-nbv": (0.75, 4.5, 30.0),
         "noscore-us": (0.90, 4.2, 70.0), "noscore-is": (0.89, 4.25, 65.0),
         "segue-us": (0.95, 3.9, 90.0), "segue-is": (0.94, 3.95, 60.0)}
 
@@ -210,14 +247,17 @@ def test_tables_mean_std_paper_column_and_best_in_bold():
     seg = next(line for line in lines if line.startswith("| SeGuE US |"))
     cells = [c.strip() for c in seg.split("|")[1:-1]]
     assert cells[1] == f"**{np.mean(covs):.3f} ± {np.std(covs, ddof=1):.3f}**"
-    assert cells[2] == "0.938"  # the paper's number beside ours
-    assert cells[4] == "n/a"
-    assert cells[5].startswith("92.0 ± ")  # path length
-    assert cells[7] == "5/5" and cells[10] == "5"
+    assert cells[2] == "0.938" and cells[4] == "0.673"  # the paper's numbers beside ours
+    hs = [(e - (1 - c) * LN150) / c for c, e in zip(covs, [3.9 - 0.004 * (s - 2)
+                                                            for s in range(5)])]
+    assert cells[5] == f"{np.mean(hs):.3f} ± {np.std(hs, ddof=1):.3f}"  # h, ours
+    assert cells[6] == f"{(0.673 - (1 - 0.938) * LN150) / 0.938:.3f}" == "0.386"  # the paper's
+    assert cells[7].startswith("92.0 ± ")  # path length
+    assert cells[9] == "5/5" and cells[12] == "5"
     fr = [c.strip() for c in next(x for x in lines if x.startswith("| Frontier |")).split("|")]
     assert fr[-2] == "5 (+1 failed)"
     rrg = [c.strip() for c in next(x for x in lines if x.startswith("| RRG-NBV |")).split("|")]
-    assert rrg[8] == "5/6"  # one of six episodes hit the budget
+    assert rrg[10] == "5/6"  # one of six episodes hit the budget
     md = tables.markdown_tables(ex.make_tables(["I"]), ["small_house", "bookstore"], rows)
     assert "**Small House**" in md and "**Bookstore**" in md and "0.940" in md
     assert tables.fmt_mean_std(0.5, math.nan, 3) == "0.500"
@@ -236,25 +276,44 @@ def test_summary_files(tmp_path):
     assert cs.read_text().count("\n") == 13
 
 
-def test_claims_hold_fail_or_stay_undecided():
+def test_claims_hold_only_when_significant():
     claims = report.evaluate_claims(fake_table_rows(), ["small_house", "bookstore"])
-    assert len(claims) == 2 * (8 + 2 + 1)
-    assert all(c.holds is True for c in claims), [c for c in claims if not c.holds]
+    by = {c.text: c for c in claims}
+    # GOOD's h are 4.4-ish nats, far outside 0.3-0.6: that check fails, every other one holds
+    hcheck = [c for c in claims if "feature cells average" in c.text]
+    assert len(hcheck) == 2 and all(c.verdict == "does not hold" for c in hcheck)
+    rest = [c for c in claims if c not in hcheck]
+    assert all(c.verdict == "holds" for c in rest), [c for c in rest if c.verdict != "holds"]
+    assert "Small House: No Score US has higher coverage than RRG-NBV" in by  # the ranking
+    assert "Bookstore: SeGuE US has higher coverage than No Score US" in by
     # fewer than 5 seeds: nothing is decided
     few = report.evaluate_claims(fake_table_rows(seeds=range(3)), ["small_house"])
-    assert all(c.holds is None for c in few)
-    # SeGuE US under the coverage target, No Score IS with lower entropy than SeGuE IS
-    bad = dict(GOOD, **{"segue-us": (0.92, 3.9, 90.0), "noscore-is": (0.89, 3.5, 65.0)})
+    assert all(c.verdict == "not decided" for c in few)
+    # SeGuE US under the coverage target, No Score IS with lower entropy than SeGuE IS, and No
+    # Score US's entropy within the spread of SeGuE US's: not significant, not "holds"
+    bad = dict(GOOD, **{"segue-us": (0.92, 3.9, 90.0), "noscore-is": (0.89, 3.5, 65.0),
+                        "noscore-us": (0.90, 3.901, 70.0)})
     claims = {c.text: c for c in report.evaluate_claims(fake_table_rows(values=bad),
                                                         ["small_house"])}
     assert claims["Small House: SeGuE US coverage at least 0.93 (the paper: 0.938)"].holds is False
-    assert claims["Small House: SeGuE IS has lower average entropy than No Score IS"].holds \
-        is False
+    assert claims["Small House: SeGuE IS has lower average entropy than No Score IS"].verdict \
+        == "does not hold"
+    c = claims["Small House: SeGuE US has lower average entropy than No Score US"]
+    assert c.verdict == "not significant" and "Welch p = " in c.detail
     assert claims["Small House: SeGuE US has higher coverage than Frontier"].holds is True
     # missing methods cannot be decided
     only = [r for r in fake_table_rows() if r["method"] == "segue-us"]
-    assert all(c.holds is None for c in report.evaluate_claims(only, ["bookstore"])
+    assert all(c.verdict == "not decided" for c in report.evaluate_claims(only, ["bookstore"])
                if "Frontier" in c.text)
+
+
+def test_a_deterministic_baseline_is_named_as_such():
+    rows = [r for r in fake_table_rows() if r["method"] != "frontier"]
+    rows += [fake_row("small_house", ex.default_config("frontier"), s, 0.80, 4.4) for s in range(5)]
+    c = next(c for c in report.evaluate_claims(rows, ["small_house"])
+             if c.text == "Small House: SeGuE US has higher coverage than Frontier")
+    assert "Frontier is deterministic here (std 0 over 5 seeds)" in c.detail
+    assert c.verdict == "holds"  # Welch's test works with one side without spread
 
 
 def test_cost_notes_call_out_twice_the_path():
@@ -267,13 +326,57 @@ def test_cost_notes_call_out_twice_the_path():
     assert any("Small House Frontier: 1" in n for n in report.cost_notes(rows, ["small_house"]))
 
 
-def test_paper_numbers_are_only_the_known_ones():
+def test_paper_numbers_and_the_decomposition():
     known = paper.known_values()
-    assert {k: v.coverage for k, v in known.items()} == {
-        ("I", "small_house", "segue-us"): 0.938, ("I", "bookstore", "segue-us"): 0.940}
-    assert all(v.average_entropy_nats is None for v in known.values())
-    assert paper.paper_value("I", "small_house", "frontier").coverage is None
-    assert paper.fmt(None) == paper.NOT_AVAILABLE == "n/a (not available offline)"
+    # Table I: 6 methods x 2 worlds; Tables II and III: 6 settings x 2 columns, Small House
+    assert len(known) == 12 + 12 + 12
+    sh = paper.paper_value("I", "small_house", "frontier")
+    assert (sh.coverage, sh.average_entropy_nats) == (0.303, 3.619)
+    # h = (E - (1 - C) ln 150) / C, as ../shared/paper/README.md works it out
+    assert round(sh.feature_entropy_nats, 3) == 0.418
+    assert round(paper.paper_value("I", "bookstore", "rrg-nbv").feature_entropy_nats, 3) == 0.722
+    assert round(paper.paper_value("II", "small_house", "noscore-us:200").feature_entropy_nats,
+                 3) == 0.365
+    assert paper.feature_entropy(0.0, LN150) is None and paper.feature_entropy(None, 1.0) is None
+    assert paper.feature_entropy(1.0, 0.4) == pytest.approx(0.4)
+    assert paper.feature_entropy(0.5, 0.5 * LN150 + 0.5 * 0.3) == pytest.approx(0.3)
+    # the paper's Table I rows are its 200-sample US row and its 2 x 50 IS row
+    assert paper.TABLE_II[200][:2] == paper.TABLE_I["segue-us"][0]
+    assert paper.TABLE_II[200][2:] == paper.TABLE_I["noscore-us"][0]
+    assert paper.TABLE_III[(2, 50)][:2] == paper.TABLE_I["segue-is"][0]
+    assert paper.TABLE_III[(2, 50)][2:] == paper.TABLE_I["noscore-is"][0]
+    assert paper.paper_value("II", "bookstore", "segue-us:200").coverage is None
+    assert paper.fmt(None) == paper.NOT_AVAILABLE
+
+
+@pytest.fixture(scope="module")
+def paper_tex():
+    import os
+
+    from segue.paths import shared_dir
+
+    path = shared_dir() / "paper" / "segue_paper.tex"
+    if not path.is_file():
+        msg = f"the paper's LaTeX source not found at {path} (set SEGUE_SHARED_DIR)"
+        if os.environ.get("SEGUE_REQUIRE_SHARED") == "1":
+            pytest.fail(msg + "; SEGUE_REQUIRE_SHARED=1 makes this a failure")
+        pytest.skip(msg)
+    return path.read_text()
+
+
+def test_paper_numbers_match_the_papers_latex(paper_tex):
+    t1 = paper.parse_tex_table(paper_tex, "tab:simulation_results")
+    assert len(t1) == 6
+    for method, cells in zip(ex.METHODS, t1):
+        (c1, e1), (c2, e2) = paper.TABLE_I[method]
+        assert [float(x) for x in cells[1:5]] == [c1, e1, c2, e2], method
+    t2 = paper.parse_tex_table(paper_tex, "tab:sweep_us")
+    assert {int(r[0]): tuple(float(x) for x in r[1:5]) for r in t2} == paper.TABLE_II
+    t3 = paper.parse_tex_table(paper_tex, "tab:sweep_is")
+    assert {(int(r[0]), int(r[1])): tuple(float(x) for x in r[2:6]) for r in t3} == \
+        paper.TABLE_III
+    assert "0.735" in paper_tex and "1.753" in paper_tex  # the real-world run
+    assert paper.REAL_WORLD == {"coverage": 0.735, "average_entropy_nats": 1.753}
 
 
 def test_report_and_sweep_figure_from_fake_rows(tmp_path):
@@ -292,7 +395,7 @@ def test_report_and_sweep_figure_from_fake_rows(tmp_path):
             "workers": 2, "elapsed_s": 3600.0, "episodes_run": 10}
     md = report.write_report(tmp_path / "results.md", rows, tabs, ["small_house", "bookstore"],
                              {"sweeps": fig}, info, "python3 -m segue.eval").read_text()
-    assert "## What this shows, and what it does not" in md
+    assert "## What reproduces and what does not" in md and "| the paper says |" in md
     assert "(-6.67, -1.03, 0.00)" in md and "![sweeps](s.png)" in md
     assert "Table I episodes (60)" in md
     assert "**does not hold**" not in md or "**holds**" in md
@@ -334,6 +437,9 @@ def test_eval_rows_use_the_papers_metrics_on_a_hand_computed_map(tmp_path):
             + 3 * LN150) / 5
     assert row["average_entropy_nats"] == pytest.approx(want, rel=1e-4)
     assert row["known_cells"] == 5 and row["feature_cells"] == 2
+    # h: the decomposition gives the mean entropy of the two known feature cells
+    h = (entropy_of([5.0] + [0.0] * 149) + entropy_of([0.0, 3.0] + [0.0] * 148)) / 2
+    assert row["feature_entropy_nats"] == pytest.approx(h, rel=1e-4)
     assert row["planning_calls"] == 3 and row["planning_ms_median"] == pytest.approx(20.0)
     assert row["planning_time_s"] == pytest.approx(0.06)
     runner.save_artifacts(result, tmp_path)
@@ -380,3 +486,50 @@ def test_cli_tiny_run_writes_rows_tables_figures_and_resumes(tmp_path, capsys):
     assert main(base + ["--max-sim-time", "5", "--resume"]) == 2
     assert "other settings" in capsys.readouterr().err
     assert main(args + ["--report-only"]) == 0
+
+
+def test_results_export_and_rebuild_without_rerunning(tmp_path, capsys):
+    """Committed per-episode results (no machine paths) rebuild the tables and the report."""
+    from segue.paths import REPO_DIR
+
+    rows = fake_table_rows(worlds=("embedded",))
+    rows[0] = dict(rows[0], error=f"Traceback: {REPO_DIR}/segue/x.py line 3 in /home/me/a.py")
+    info = {"settings": ex.Settings().to_json(), "commit": "abc1234", "workers": 2,
+            "command": f"python3 -m segue.eval --out {REPO_DIR}/out/eval"}
+    folder = runner.export_results(rows, info, tmp_path / "results")
+    text = "".join(p.read_text() for p in folder.iterdir())
+    assert str(REPO_DIR) not in text and "/home/me" not in text
+    back = runner.ResultStore(folder).load()
+    assert sorted(r["key"] for r in back) == sorted(r["key"] for r in rows)
+    rep = tmp_path / "results.md"
+    assert main(["--worlds", "embedded", "--tables", "I", "--from-results", str(folder),
+                 "--out", str(tmp_path / "nothing"), "--report", str(rep),
+                 "--no-progress"]) == 0
+    md = rep.read_text()
+    assert "| SeGuE US |" in md and "abc1234" in md and str(REPO_DIR) not in md
+    assert "Table I: 4-5 episodes per configuration" in md  # one error row
+    assert "| SeGuE US |" in capsys.readouterr().out
+
+
+def test_dask_cluster_gives_the_local_pools_episodes(tmp_path):
+    """--scheduler: a LocalCluster with two workers runs the same episodes as the local pool."""
+    distributed = pytest.importorskip("distributed", reason="python3-distributed not installed")
+    world = ex.resolve_world("embedded")
+    poses = {"embedded": ex.start_poses(world, world.load())}
+    specs = ex.plan(ex.make_tables(["I"], methods=["frontier", "segue-us"]), [world], [0],
+                    poses)
+    settings = ex.Settings(max_sim_time_s=3.0, start_poses={"embedded": poses["embedded"]})
+    local = runner.run_episodes(specs, settings, tmp_path / "local", workers=1, progress=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        remote = runner.run_episodes(specs, settings, tmp_path / "dask", progress=False,
+                                     scheduler=cluster.scheduler_address)
+    assert len(local) == len(remote) == 2
+    same = [k for k in runner.ROW_FIELDS if k not in ("wall_time_s", "planning_time_s",
+                                                      "planning_ms_median", "planning_ms_max")]
+    by = {r["key"]: r for r in remote}
+    for r in local:
+        assert not r["error"] and not by[r["key"]]["error"], by[r["key"]]["error"]
+        assert {k: r.get(k) for k in same} == {k: by[r["key"]].get(k) for k in same}
+        assert (tmp_path / "dask" / r["artifacts"] / "maps.npz").is_file()
+    assert runner.read_csv_rows(tmp_path / "dask" / "episodes.csv")[0]["key"] in by
