@@ -476,11 +476,191 @@ def _centre_features(ex, cam, label, depth, frames, centre) -> np.ndarray:
     return np.stack([ex.extract(f).features[centre] for _ in range(frames)])
 
 
-if __name__ == "__main__":  # python3 -m segue.perception.simulated: print the calibration
-    table = calibration_table()
-    print("mean normalised entropy H/ln150 of one view, head-on, image centre (argmax right):")
+def _orbit_frame(cam: PinholeCamera, label: np.ndarray, depth_m: float, azimuth_rad: float,
+                 centre_xy=(0.5, 0.5)) -> CameraFrame:
+    """A head-on view of a surface at ``centre_xy`` (map frame) from ``depth_m`` away at
+    ``azimuth_rad`` around it (the optical axis points at it; the depth image is that of a
+    surface facing the camera, so only the viewpoint changes, not the incidence)."""
+    cx = centre_xy[0] + depth_m * np.cos(azimuth_rad)
+    cy = centre_xy[1] + depth_m * np.sin(azimuth_rad)
+    z = -np.array([np.cos(azimuth_rad), np.sin(azimuth_rad), 0.0])  # optical axis, to origin
+    y = np.array([0.0, 0.0, -1.0])  # image down = map down
+    x = np.cross(y, z)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, (cx, cy, 0.5)
+    return CameraFrame(np.zeros((cam.height, cam.width, 3), np.uint8), cam, 0.0,
+                       np.full((cam.height, cam.width), depth_m, np.float32), label,
+                       T_map_cam=T)
+
+
+def viewpoint_table(config: SimulatedExtractorConfig | None = None, depth_m: float = 1.5,
+                    changes_deg=(0, 5, 10, 20, 30, 45, 60, 90, 180), views=(1, 2, 4, 8, 16),
+                    cls: str = "wall", frames: int = 24) -> dict:
+    """How the instance errors behave with the viewpoint (central 5 x 5 patches of a surface
+    orbited at ``depth_m``):
+
+    * ``bias_correlation[deg]``: correlation of the bias part of the features between two views
+      ``deg`` apart (noise and jitter off);
+    * ``same_viewpoint[n]`` / ``spread_viewpoints[n]``: mean entropy [nats] of the fused mean of
+      n views all from one viewpoint, or n views spread evenly over a half turn (45 deg or
+      more apart where n <= 4);
+    * ``single_view``: the mean entropy [nats] of one view (all instances: right, wrong, hard).
+    """
+    import dataclasses
+
+    cfg = config or SimulatedExtractorConfig()
+    cam = PinholeCamera.from_hfov(320, 240, np.pi / 2)
+    label = np.full((cam.height, cam.width), ade20k.class_index(cls) + 1, np.uint16)
+    gh, gw = -(-cam.height // 14), -(-cam.width // 14)
+    centre = (slice(gh // 2 - 2, gh // 2 + 3), slice(gw // 2 - 2, gw // 2 + 3))
+    quiet = dataclasses.replace(cfg, noise_std=0.0, confidence_jitter=0.0,
+                                wrong_instance_fraction=0.0, hard_instance_fraction=0.0)
+    qb = SimulatedExtractor(quiet)
+    nob = SimulatedExtractor(dataclasses.replace(quiet, bias_std=0.0))
+    out: dict = {"bias_correlation": {}, "same_viewpoint": {}, "spread_viewpoints": {},
+                 "single_view": 0.0}
+
+    # object k sits at the centre of instance cell (k, 0): every start is another instance
+    def at(k):
+        return (k * cfg.instance_size_m + 0.5 * cfg.instance_size_m,
+                0.5 * cfg.instance_size_m)
+
+    def bias(az, k):
+        f = _orbit_frame(cam, label, depth_m, az, at(k))
+        return (qb.extract(f).features[centre] - nob.extract(f).features[centre]).reshape(-1)
+
+    starts = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    base = [bias(a, k) for k, a in enumerate(starts)]
+    for deg in changes_deg:
+        moved = [bias(a + np.deg2rad(deg), k) for k, a in enumerate(starts)]
+        a, b = np.concatenate(base), np.concatenate(moved)
+        out["bias_correlation"][deg] = float(np.corrcoef(a, b)[0, 1])
+    ex = SimulatedExtractor(cfg)
+    starts = np.linspace(0, 2 * np.pi, frames, endpoint=False)
+    for n in views:
+        same, spread = [], []
+        for k, a0 in enumerate(starts):
+            fs = [ex.extract(_orbit_frame(cam, label, depth_m, a0, at(k))).features[centre]
+                  for _ in range(n)]
+            same.append(ex.head.entropy_nats(np.mean(fs, axis=0)).mean())
+            fs = [ex.extract(_orbit_frame(cam, label, depth_m, a0 + j * np.pi / n, at(k)))
+                  .features[centre] for j in range(n)]
+            spread.append(ex.head.entropy_nats(np.mean(fs, axis=0)).mean())
+        out["same_viewpoint"][n] = float(np.mean(same))
+        out["spread_viewpoints"][n] = float(np.mean(spread))
+    out["single_view"] = out["same_viewpoint"].get(1, float("nan"))
+    return out
+
+
+def calibration_episode(config: SimulatedExtractorConfig | None = None, seed: int = 0,
+                        method: str = "segue-us", projection: str = "lidar",
+                        max_sim_time_s: float = 900.0) -> dict:
+    """The calibration target's measurement: a full exploration of the embedded apartment
+    (never the paper's worlds) and the mean entropy [nats] of its fused feature cells, h.
+    Also the share of feature cells whose argmax is wrong is not known here (no ground truth
+    per cell); reported: C, E, h, per-cell entropy quantiles, the ending and the episode's
+    length."""
+    import dataclasses
+
+    from segue.episode import EpisodeConfig, run_episode
+    from segue.mapping.metrics import summary
+
+    params = {} if config is None else {f.name: getattr(config, f.name)
+                                        for f in dataclasses.fields(config)
+                                        if f.name != "seed"}
+    cfg = EpisodeConfig(max_sim_time_s=max_sim_time_s, projection=projection,
+                        extractor_params=params)
+    r = run_episode("embedded", method, cfg, seed=seed)
+    r.semantic_map.align_to(r.occupancy.geometry)
+    m = summary(r.semantic_map, r.occupancy)
+    known = r.occupancy.known_mask()
+    has = r.semantic_map.feature_mask() & known
+    ent = r.semantic_map.entropy_nats()[has].astype(np.float64)
+    return {"method": method, "seed": seed, "projection": projection,
+            "coverage": m["coverage"], "average_entropy_nats": m["average_entropy_nats"],
+            "feature_entropy_nats": float(ent.mean()) if ent.size else float("nan"),
+            "feature_entropy_quantiles_nats": [float(v) for v in
+                                               np.quantile(ent, (0.1, 0.5, 0.9))]
+            if ent.size else [],
+            "termination": r.termination, "sim_time_s": r.sim_time_s,
+            "path_length_m": r.path_length_m, "wall_s": r.timings_s.get("total")}
+
+
+def calibration_figure(path, config: SimulatedExtractorConfig | None = None):
+    """The calibration figure (docs/perception.md): entropy against distance, the number of
+    views, and viewpoint change. Returns (path, numbers)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ln_m = np.log(ade20k.NUM_CLASSES)
+    depths = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.0, 10.0)
+    table = calibration_table(config, frames=16, depths=depths)
+    vt = viewpoint_table(config)
+    fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
+    for cls, style in (("wall", "o-"), ("cabinet", "s--")):
+        ax[0].plot(depths, [table["single"][(cls, d)] * ln_m for d in depths], style,
+                   label=f"{cls}{' (confusion group)' if cls == 'cabinet' else ''}")
+    ax[0].set_xlabel("distance [m] (head-on, image centre)")
+    ax[0].set_ylabel("entropy of one view [nats]")
+    ax[0].set_title("against distance")
+    n = sorted(vt["same_viewpoint"])
+    ax[1].plot(n, [vt["same_viewpoint"][k] for k in n], "o-", label="all from one viewpoint")
+    ax[1].plot(n, [vt["spread_viewpoints"][k] for k in n], "s-",
+               label="spread over a half turn")
+    ax[1].set_xscale("log", base=2)
+    ax[1].set_xlabel("fused views at 1.5 m")
+    ax[1].set_ylabel("fused entropy [nats]")
+    ax[1].set_title("against the number of views")
+    d = sorted(vt["bias_correlation"])
+    ax[2].plot(d, [vt["bias_correlation"][k] for k in d], "o-")
+    ax[2].set_xlabel("viewpoint change around the object [deg]")
+    ax[2].set_ylabel("correlation of the instance bias")
+    ax[2].set_title("against viewpoint change")
+    for a in ax:
+        a.grid(alpha=0.3)
+    ax[0].legend(fontsize=8)
+    ax[1].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path, {"calibration": table, "viewpoint": vt}
+
+
+def _main(argv=None) -> int:
+    import argparse
+    import json
+
+    ap = argparse.ArgumentParser(prog="python3 -m segue.perception.simulated",
+                                 description="The simulated sensor's calibration.")
+    ap.add_argument("--episode", action="store_true",
+                    help="also run full SeGuE explorations of the embedded apartment (LiDAR "
+                         "projection) and print h, the mean entropy of the fused feature cells")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--figure", default=None, help="write the calibration figure here")
+    ap.add_argument("--set", nargs=2, action="append", default=[], metavar=("FIELD", "VALUE"),
+                    help="override a SimulatedExtractorConfig field (float)")
+    args = ap.parse_args(argv)
+    over = {k: float(v) for k, v in args.set}
+    cfg = SimulatedExtractorConfig(**over) if over else None
+    table = calibration_table(cfg)
+    ln_m = np.log(ade20k.NUM_CLASSES)
+    print("entropy of one view [nats], head-on, image centre (argmax right):")
     for (cls, d), v in table["single"].items():
-        print(f"  {cls:8s} {d:5.1f} m: {v:.3f}  ({100 * table['accuracy'][(cls, d)]:.0f} %)")
-    print("fused mean of n views at 1.5 m:")
+        print(f"  {cls:8s} {d:5.1f} m: {v * ln_m:.3f}  ({100 * table['accuracy'][(cls, d)]:.0f} %)")
+    print("fused mean of n views at 1.5 m, one viewpoint [nats]:")
     for (cls, n), v in table["fused_1.5m"].items():
-        print(f"  {cls:8s} n = {n:2d}: {v:.3f}")
+        print(f"  {cls:8s} n = {n:2d}: {v * ln_m:.3f}")
+    vt = viewpoint_table(cfg)
+    print("viewpoint:", json.dumps(vt))
+    if args.figure:
+        calibration_figure(args.figure, cfg)
+    if args.episode:
+        for s in args.seeds:
+            print(json.dumps(calibration_episode(cfg, seed=s)), flush=True)
+    return 0
+
+
+if __name__ == "__main__":  # python3 -m segue.perception.simulated: print the calibration
+    raise SystemExit(_main())

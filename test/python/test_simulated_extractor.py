@@ -4,6 +4,8 @@ Calibration (docs/perception.md): one view at 1-2 m head-on gives a normalised e
 0.05-0.3, 5 m and beyond 0.5 or more; fusing more close views lowers it; confusion-group classes
 keep an entropy floor however often they are seen.
 """
+import os
+
 import numpy as np
 import pytest
 
@@ -14,9 +16,17 @@ from segue.grid import GridGeometry
 from segue.mapping import SemanticMap
 from segue.mapping.projection import ProjectionConfig, project_depth
 from segue.perception import ade20k, create_extractor
-from segue.perception.simulated import SimulatedExtractor, SimulatedExtractorConfig, class_codes
+from segue.perception.simulated import (
+    SimulatedExtractor,
+    SimulatedExtractorConfig,
+    _orbit_frame,
+    class_codes,
+    viewpoint_table,
+)
 
 CAM = PinholeCamera.from_hfov(320, 240, np.pi / 2)
+#: the per-frame model alone (no instance errors): what the distance / view / border tests see
+PLAIN = SimulatedExtractorConfig(instance_size_m=0.0)
 H, W = CAM.height, CAM.width
 
 
@@ -68,7 +78,7 @@ def test_seeded_and_deterministic():
 
 
 def test_patch_grid_and_logits():
-    ex = SimulatedExtractor()
+    ex = SimulatedExtractor(PLAIN)
     pf = ex.extract(wall_frame(2.0))
     assert pf.grid_shape == (int(np.ceil(H / 14)), int(np.ceil(W / 14)))
     assert pf.stride_px == 14.0 and pf.offset_px == (0.0, 0.0) and pf.image_size == (H, W)
@@ -87,7 +97,7 @@ def test_class_codes_and_confusion_structure():
 
 
 def test_calibration_single_views():
-    ex = SimulatedExtractor()
+    ex = SimulatedExtractor(PLAIN)
     for d in (1.0, 1.5, 2.0):
         assert 0.05 <= mean_entropy(ex, d) <= 0.3, d
     for d in (5.0, 7.0, 10.0):
@@ -99,7 +109,7 @@ def test_calibration_single_views():
 
 
 def test_calibration_fused_close_views_keep_falling():
-    ex = SimulatedExtractor()
+    ex = SimulatedExtractor(PLAIN)
     e1, e2, e4, e8 = (mean_entropy(ex, 1.5, views=n, frames=32) for n in (1, 2, 4, 8))
     assert e1 > e2 > e4 > e8 and e8 < 0.6 * e2
     # a confusion-group class never gets certain
@@ -108,7 +118,7 @@ def test_calibration_fused_close_views_keep_falling():
 
 
 def test_grazing_angles_and_borders_lower_confidence():
-    ex = SimulatedExtractor()
+    ex = SimulatedExtractor(PLAIN)
 
     def centre_mean(frame, frames=12):
         return float(np.mean([ex.head.normalized_entropy(ex.extract(frame).features[CENTRE])
@@ -131,7 +141,8 @@ def test_grazing_angles_and_borders_lower_confidence():
 
 
 def test_object_boundaries_blur_across_a_patch():
-    ex = SimulatedExtractor(SimulatedExtractorConfig(noise_std=0.0, confidence_jitter=0.0))
+    ex = SimulatedExtractor(SimulatedExtractorConfig(noise_std=0.0, confidence_jitter=0.0,
+                                                     instance_size_m=0.0))
     lab = np.full((H, W), ade20k.class_index("wall") + 1, np.uint16)
     lab[:, 7 * 14 + 7:] = ade20k.class_index("door") + 1  # boundary through patch column 7
     pf = ex.extract(wall_frame(1.5, labels=lab))
@@ -149,6 +160,7 @@ def test_noise_averages_out():
     noisy = SimulatedExtractor()
     f = wall_frame(3.0)
     mean = np.mean([noisy.extract(f).features for _ in range(200)], axis=0)
+    # the per-frame noise averages out, to the features *with* this viewpoint's instance errors
     ref = quiet.extract(f).features
     # noise: 1.0 / sqrt(200) = 0.07 per dim; jitter: 0.35 / sqrt(200) = 2.5 % of the signal
     err = np.abs(mean - ref)
@@ -167,7 +179,7 @@ def test_missing_inputs_are_errors():
 def test_end_to_end_cells_seen_once_at_close_range():
     """Through projection and the map: cells seen once from 1.5 m score in 0.05-0.3 on average,
     from 6 m at least 0.5, and more close views lower the mean cell score."""
-    ex = SimulatedExtractor()
+    ex = SimulatedExtractor(PLAIN)
     geo = GridGeometry(300, 200, 0.05, -5.0, -5.0)
     # camera looking along +x (optical z) at a wall 1.5 m (or 6 m) ahead
     T_map_cam = np.array([[0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 0.5], [0, 0, 0, 1.0]])
@@ -204,3 +216,97 @@ def test_surface_cosines_of_a_plane():
     inner[:-1] &= inner[1:]
     np.testing.assert_allclose(got[inner], want[inner], atol=1e-3)
     assert (got[~np.isfinite(depth)] == 1.0).all()
+
+
+# ---------------------------------------------------------------------------------------------
+# Errors that do not average away from one viewpoint (docs/perception.md, "Calibration")
+# ---------------------------------------------------------------------------------------------
+
+QUIET = dict(noise_std=0.0, confidence_jitter=0.0)
+
+
+def orbit(ex, azimuth_deg, centre=(0.5, 0.5), depth=1.5, cls="wall"):
+    lab = np.full((H, W), ade20k.class_index(cls) + 1, np.uint16)
+    return ex.extract(_orbit_frame(CAM, lab, depth, np.deg2rad(azimuth_deg), centre)).features
+
+
+def test_instance_bias_stays_with_the_viewpoint_and_decorrelates_as_it_moves():
+    vt = viewpoint_table(frames=8, views=(1, 16))
+    c = vt["bias_correlation"]
+    assert c[0] == pytest.approx(1.0)
+    assert c[5] > c[20] > c[45] and c[5] > 0.7
+    assert abs(c[90]) < 0.15 and abs(c[180]) < 0.15  # a new side of the object: a new bias
+    # 16 views from one viewpoint keep their bias; 16 over a half turn average it away
+    assert vt["spread_viewpoints"][16] < vt["same_viewpoint"][16]
+    # from one viewpoint, fusing more frames stops helping: the bias does not average away
+    ex = SimulatedExtractor(SimulatedExtractorConfig(**QUIET))
+    nob = SimulatedExtractor(SimulatedExtractorConfig(**QUIET, bias_std=0.0))
+    assert np.abs(orbit(ex, 0) - orbit(nob, 0))[CENTRE].mean() > 0.3
+    np.testing.assert_array_equal(orbit(ex, 0), orbit(ex, 0))  # the same viewpoint, the same
+
+
+def _instances(cfg, n=400):
+    """The central patch of n different wall instances (one per instance cell), one quiet view."""
+    ex = SimulatedExtractor(cfg)
+    lab = np.full((H, W), ade20k.class_index("wall") + 1, np.uint16)
+    out = []
+    for k in range(n):
+        f = _orbit_frame(CAM, lab, 1.5, 0.0, (k + 0.5, 0.5))
+        out.append(ex.extract(f).features[GH // 2, GW // 2])
+    return ex, np.stack(out)
+
+
+def test_some_instances_are_confidently_wrong():
+    cfg = SimulatedExtractorConfig(**QUIET, bias_std=0.0, hard_instance_fraction=0.0)
+    ex, f = _instances(cfg)
+    wrong = ex.head.logits(f).argmax(-1) != ade20k.class_index("wall")
+    assert 0.02 <= wrong.mean() <= 0.09  # wrong_instance_fraction = 0.05
+    ent = ex.head.entropy_nats(f)
+    # overconfident: as certain as the right ones (no number of views changes that)
+    assert np.median(ent[wrong]) < 1.5 * np.median(ent[~wrong]) + 0.05
+    # a confusion-group class is taken for a member of its group
+    ex2 = SimulatedExtractor(dataclass_replace(cfg, wrong_instance_fraction=1.0))
+    lab = np.full((H, W), ade20k.class_index("cabinet") + 1, np.uint16)
+    got = ex2.head.logits(ex2.extract(_orbit_frame(CAM, lab, 1.5, 0.0)).features[CENTRE])
+    group = {ade20k.class_index(n) for n in ("wardrobe", "shelf", "chest of drawers", "bookcase")}
+    assert set(np.unique(got.argmax(-1))) <= group
+
+
+def dataclass_replace(cfg, **kw):
+    import dataclasses
+
+    return dataclasses.replace(cfg, **kw)
+
+
+def test_hard_instances_keep_an_entropy_floor():
+    cfg = SimulatedExtractorConfig(**QUIET, bias_std=0.0, wrong_instance_fraction=0.0)
+    ex, f = _instances(cfg)
+    ent = ex.head.entropy_nats(f)  # noise-free: what any number of fused views converges to
+    floor = ent > 2 * np.median(ent) + 0.2
+    assert 0.08 <= floor.mean() <= 0.22  # hard_instance_fraction = 0.15
+    assert ent[floor].min() > 1.0  # half the signal: over a nat however often it is seen
+    assert np.median(ent) < 0.3
+
+
+def test_instance_errors_can_be_switched_off_and_are_validated():
+    a = SimulatedExtractor(SimulatedExtractorConfig(instance_size_m=0.0))
+    b = SimulatedExtractor(SimulatedExtractorConfig(instance_size_m=0.0, bias_std=5.0,
+                                                    wrong_instance_fraction=1.0))
+    f = wall_frame(2.0)
+    np.testing.assert_array_equal(a.extract(f).features, b.extract(f).features)
+    for bad in ({"instance_size_m": -1.0}, {"wrong_instance_fraction": 1.5},
+                {"hard_amplitude": 2.0}, {"bias_distance_factor": 1.0}):
+        with pytest.raises(ConfigError):
+            SimulatedExtractorConfig(**bad)
+
+
+@pytest.mark.skipif(os.environ.get("SEGUE_SLOW_TESTS") != "1",
+                    reason="a full exploration of the embedded apartment takes minutes; "
+                           "SEGUE_SLOW_TESTS=1 runs it")
+def test_calibration_target_after_a_full_segue_exploration():
+    """The calibration target: after a full SeGuE US exploration of the embedded apartment
+    (LiDAR projection), the fused feature cells average 0.3-0.6 nats (the paper's level)."""
+    from segue.perception.simulated import calibration_episode
+
+    r = calibration_episode(seed=0)
+    assert 0.3 <= r["feature_entropy_nats"] <= 0.6, r
