@@ -38,7 +38,8 @@ from segue.eval.experiments import EpisodeSpec, Settings
 
 #: columns of episodes.csv, in order (episodes.json rows have the same keys)
 ROW_FIELDS = (
-    "key", "world", "method", "params", "overrides", "num_samples", "iterations", "samples_per_iteration",
+    "key", "world", "method", "params", "overrides", "num_samples", "iterations",
+    "samples_per_iteration",
     "seed", "start_index", "start_x_m", "start_y_m", "start_yaw_rad",
     "coverage", "average_entropy_nats", "feature_entropy_nats", "known_cells", "feature_cells",
     "path_length_m", "sim_time_s", "wall_time_s",

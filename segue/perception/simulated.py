@@ -99,11 +99,12 @@ class SimulatedExtractorConfig:
     #: 80 % pixel accuracy on ADE20K; part of the error is whole objects taken for a similar class
     wrong_instance_fraction: float = 0.05
     #: share of instances that are hard for the model (textureless, dark, reflective, clutter):
-    #: their signal amplitude is ``hard_amplitude``, which no number of views raises, so their
-    #: fused entropy has a floor (regions with aleatoric uncertainty, the paper's convergence test
-    #: exists for them)
-    hard_instance_fraction: float = 0.15
-    hard_amplitude: float = 0.5
+    #: their true-class logit never exceeds ``hard_max_logit``, however close and often they are
+    #: seen, so their fused entropy has a floor (regions with aleatoric uncertainty, which the
+    #: paper's convergence test exists for)
+    hard_instance_fraction: float = 0.1
+    #: 6 logits over 149 others at 0: p(true) = 0.73 at best, an entropy floor of about 1.9 nats
+    hard_max_logit: float = 6.0
     compute_logits: bool = True  #: also return the head's logits on the patch grid
 
     def __post_init__(self) -> None:
@@ -124,7 +125,7 @@ class SimulatedExtractorConfig:
         check(self.bias_distance_factor > 1, "bias_distance_factor must be > 1")
         check(0 <= self.wrong_instance_fraction <= 1, "wrong_instance_fraction must be in [0, 1]")
         check(0 <= self.hard_instance_fraction <= 1, "hard_instance_fraction must be in [0, 1]")
-        check(0 <= self.hard_amplitude <= 1, "hard_amplitude must be in [0, 1]")
+        check(self.hard_max_logit >= 0, "hard_max_logit must be >= 0")
         groups = tuple(tuple(g) for g in self.confusion_groups)
         seen: set[str] = set()
         names = set(ade20k.class_names())
@@ -385,14 +386,14 @@ class SimulatedExtractor:
 
     def _instance_labels(self, hist: np.ndarray, inst: _Instances) -> None:
         """Wrong instances: their class's share of the patch moves to their wrong class; hard
-        instances: their class's share is scaled by ``hard_amplitude`` (in place)."""
+        instances: their class's share is capped at ``hard_max_logit`` (in place)."""
         c = self.config
         rows, cls = inst.patches, inst.classes
         share = hist[rows, cls]
         wrong = _uniform(inst.keys, 1) < c.wrong_instance_fraction
         hard = _uniform(inst.keys, 2) < c.hard_instance_fraction
         if hard.any():
-            hist[rows[hard], cls[hard]] = share[hard] * c.hard_amplitude
+            hist[rows[hard], cls[hard]] = np.minimum(share[hard], c.hard_max_logit)
         if wrong.any():
             r, k = rows[wrong], cls[wrong]
             pick = _mix(inst.keys[wrong] ^ np.uint64(3))

@@ -283,8 +283,8 @@ def test_hard_instances_keep_an_entropy_floor():
     ex, f = _instances(cfg)
     ent = ex.head.entropy_nats(f)  # noise-free: what any number of fused views converges to
     floor = ent > 2 * np.median(ent) + 0.2
-    assert 0.08 <= floor.mean() <= 0.22  # hard_instance_fraction = 0.15
-    assert ent[floor].min() > 1.0  # half the signal: over a nat however often it is seen
+    assert 0.05 <= floor.mean() <= 0.16  # hard_instance_fraction = 0.1
+    assert ent[floor].min() > 1.5  # capped at 6 logits: about 1.9 nats however often seen
     assert np.median(ent) < 0.3
 
 
@@ -295,7 +295,7 @@ def test_instance_errors_can_be_switched_off_and_are_validated():
     f = wall_frame(2.0)
     np.testing.assert_array_equal(a.extract(f).features, b.extract(f).features)
     for bad in ({"instance_size_m": -1.0}, {"wrong_instance_fraction": 1.5},
-                {"hard_amplitude": 2.0}, {"bias_distance_factor": 1.0}):
+                {"hard_max_logit": -1.0}, {"bias_distance_factor": 1.0}):
         with pytest.raises(ConfigError):
             SimulatedExtractorConfig(**bad)
 
