@@ -555,7 +555,7 @@ def viewpoint_table(config: SimulatedExtractorConfig | None = None, depth_m: flo
 
 def calibration_episode(config: SimulatedExtractorConfig | None = None, seed: int = 0,
                         method: str = "segue-us", projection: str = "lidar",
-                        max_sim_time_s: float = 900.0) -> dict:
+                        max_sim_time_s: float = 900.0, keep: dict | None = None) -> dict:
     """The calibration target's measurement: a full exploration of the embedded apartment
     (never the paper's worlds) and the mean entropy [nats] of its fused feature cells, h.
     Also the share of feature cells whose argmax is wrong is not known here (no ground truth
@@ -572,6 +572,8 @@ def calibration_episode(config: SimulatedExtractorConfig | None = None, seed: in
     cfg = EpisodeConfig(max_sim_time_s=max_sim_time_s, projection=projection,
                         extractor_params=params)
     r = run_episode("embedded", method, cfg, seed=seed)
+    if keep is not None:
+        keep["trajectory"], keep["occupancy"] = r.trajectory, r.occupancy
     r.semantic_map.align_to(r.occupancy.geometry)
     m = summary(r.semantic_map, r.occupancy)
     known = r.occupancy.known_mask()
@@ -585,6 +587,56 @@ def calibration_episode(config: SimulatedExtractorConfig | None = None, seed: in
             if ent.size else [],
             "termination": r.termination, "sim_time_s": r.sim_time_s,
             "path_length_m": r.path_length_m, "wall_s": r.timings_s.get("total")}
+
+
+def replay_feature_entropy(trajectory: np.ndarray, occupancy, configs: dict, seed: int = 0,
+                           camera_period_s: float = 0.2, world=None) -> dict:
+    """h (the mean entropy [nats] of the known cells holding a feature) of several sensor
+    configurations on one fixed exploration: the camera and the LiDAR are rendered again along
+    ``trajectory`` ((T, 4) time, x, y, yaw, e.g. a SeGuE episode's) every ``camera_period_s``,
+    every configuration's extractor sees the same frames, its features go through the LiDAR
+    points (the paper's projection) into its own map, and h is measured on ``occupancy`` (the
+    episode's final grid). For calibrating in one run what would take one exploration per
+    candidate; the chosen configuration is then checked with a real exploration
+    (:func:`calibration_episode`), whose trajectory depends on the sensor."""
+    import dataclasses
+
+    from segue.mapping.metrics import summary
+    from segue.mapping.projection import ProjectionConfig, project_points
+    from segue.mapping.semantic_map import SemanticMap
+    from segue.sim.embedded import embedded_world
+    from segue.sim.simulator import SimConfig, Simulator
+    from segue.transforms import invert, pose2d_to_T
+
+    sim = Simulator(world or embedded_world(), SimConfig(), seed=seed)
+    T_cam_lidar = invert(sim.T_base_cam) @ sim.T_base_lidar
+    exs = {k: SimulatedExtractor(dataclasses.replace(c, seed=seed)) for k, c in configs.items()}
+    maps = {k: SemanticMap(occupancy.geometry, e.head) for k, e in exs.items()}
+    pc = ProjectionConfig()
+    traj = np.asarray(trajectory, np.float64).reshape(-1, 4)
+    next_t = -1.0
+    frames = 0
+    for t, x, y, yaw in traj:
+        if t + 1e-9 < next_t:
+            continue
+        next_t = t + camera_period_s
+        T_base = pose2d_to_T(x, y, yaw)
+        frame = sim.camera.capture(T_base @ sim.T_base_cam, float(t))
+        scan = sim.lidar.measure(sim.caster, T_base @ sim.T_base_lidar, float(t), sim.rng).scan
+        frames += 1
+        for k, e in exs.items():
+            proj = project_points(scan.points, frame.camera, T_cam_lidar, scan.T_map_sensor,
+                                  e.extract(frame), pc)
+            maps[k].integrate_projection(proj)
+    out = {"frames": frames}
+    for k, m in maps.items():
+        s = summary(m, occupancy)
+        from segue.eval.paper import feature_entropy
+
+        out[k] = {"coverage": s["coverage"], "average_entropy_nats": s["average_entropy_nats"],
+                  "feature_entropy_nats": feature_entropy(s["coverage"],
+                                                          s["average_entropy_nats"])}
+    return out
 
 
 def calibration_figure(path, config: SimulatedExtractorConfig | None = None):
@@ -642,9 +694,15 @@ def _main(argv=None) -> int:
     ap.add_argument("--figure", default=None, help="write the calibration figure here")
     ap.add_argument("--set", nargs=2, action="append", default=[], metavar=("FIELD", "VALUE"),
                     help="override a SimulatedExtractorConfig field (float)")
+    ap.add_argument("--replay", nargs="+", default=None, metavar="FIELD=V1,V2",
+                    help="with --episode: replay its trajectory with these configurations "
+                         "(each FIELD=values, a grid over all given fields) and print h of each")
+    ap.add_argument("--no-tables", action="store_true", help="skip the synthetic tables")
     args = ap.parse_args(argv)
     over = {k: float(v) for k, v in args.set}
     cfg = SimulatedExtractorConfig(**over) if over else None
+    if args.no_tables:
+        return _episodes(args, cfg)
     table = calibration_table(cfg)
     ln_m = np.log(ade20k.NUM_CLASSES)
     print("entropy of one view [nats], head-on, image centre (argmax right):")
@@ -657,9 +715,29 @@ def _main(argv=None) -> int:
     print("viewpoint:", json.dumps(vt))
     if args.figure:
         calibration_figure(args.figure, cfg)
-    if args.episode:
-        for s in args.seeds:
-            print(json.dumps(calibration_episode(cfg, seed=s)), flush=True)
+    return _episodes(args, cfg)
+
+
+def _episodes(args, cfg) -> int:
+    import dataclasses
+    import itertools
+    import json
+
+    if not args.episode:
+        return 0
+    base = cfg or SimulatedExtractorConfig()
+    for s in args.seeds:
+        keep: dict = {}
+        print(json.dumps(calibration_episode(cfg, seed=s, keep=keep)), flush=True)
+        if args.replay:
+            fields = [a.split("=", 1) for a in args.replay]
+            grid = {}
+            for combo in itertools.product(*[[float(v) for v in vs.split(",")]
+                                             for _, vs in fields]):
+                kw = {f: v for (f, _), v in zip(fields, combo)}
+                grid[json.dumps(kw)] = dataclasses.replace(base, **kw)
+            print(json.dumps(replay_feature_entropy(keep["trajectory"], keep["occupancy"], grid,
+                                                    seed=s)), flush=True)
     return 0
 
 
