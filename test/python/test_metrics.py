@@ -49,6 +49,21 @@ def test_average_entropy_counts_ln150_for_known_cells_without_feature(setup):
     assert s["average_entropy_nats"] == pytest.approx(want, rel=1e-4)
 
 
+def test_decomposition_h_is_the_mean_entropy_of_known_feature_cells(setup):
+    """E = (1 - C) ln 150 + C h: h from C and E (segue.eval.paper.feature_entropy, the report's
+    column) equals the mean entropy of the known cells holding a feature, measured directly;
+    the unknown cells' features count in neither."""
+    from segue.eval.paper import feature_entropy
+
+    smap, grid = setup
+    s = metrics.summary(smap, grid)
+    direct = (entropy_of([5.0] + [0.0] * 149) + entropy_of([0.0, 3.0] + [0.0] * 148)) / 2
+    h = feature_entropy(s["coverage"], s["average_entropy_nats"])
+    assert h == pytest.approx(direct, rel=1e-4)
+    known = grid.known_mask() & smap.feature_mask()
+    assert h == pytest.approx(float(smap.entropy_nats()[known].mean()), rel=1e-4)
+
+
 def test_empty_and_fully_unknown_maps(setup):
     smap, grid = setup
     empty = SemanticMap(grid.geometry, one_hot_head())
