@@ -23,11 +23,27 @@ model's. The model (documented with its calibration in docs/perception.md):
   amplitude, so a single view is on average less certain than the fused mean of several.
 
 Since the codes have unit norm, the true class's logit is ``signal_logit * q * (1 + jitter)`` and
-the noise adds ``N(0, noise_std^2)`` to every logit. The defaults give a mean normalised entropy
-of about 0.13-0.21 for one view at 1-2 m head-on, 0.7 or more at 5 m and beyond, a fused entropy
-that falls with more close views (at 1.5 m about 0.15, 0.10, 0.05, 0.03 for 1, 2, 4, 8 views),
-and a floor of about 0.22 for confusion-group classes; the argmax is right for about 96 % of
-patches at 2 m (test/python/test_simulated_extractor.py checks these; docs/perception.md).
+the noise adds ``N(0, noise_std^2)`` to every logit.
+
+Instance errors: errors that do not average away from one viewpoint. The camera frame carries no
+instance ids, so an *instance* is a class in a ``instance_size_m`` cell of the map's (x, y) plane
+(the patch's dominant class and the cell of its mean-depth point); every instance is hashed from
+(class, cell, seed), the same in every frame:
+
+* a *viewpoint bias* per instance: unit-variance random feature vectors at anchor viewpoints
+  (every ``bias_azimuth_spacing_rad`` of viewing direction around the object and every factor
+  ``bias_distance_factor`` of distance), blended with the square roots of bilinear weights and
+  scaled by ``bias_std``: the same from one viewpoint (fusing frames from there does not remove
+  it), decorrelated after one anchor spacing (fusing views from around the object does);
+* *wrong instances* (``wrong_instance_fraction``): the instance's class is replaced by another
+  one (of its confusion group if it has one), with the true class's confidence, from every view;
+* *hard instances* (``hard_instance_fraction``): the true-class logit is capped at
+  ``hard_max_logit``, an entropy floor that no number of views lowers.
+
+The calibration (docs/perception.md, "Calibration to the paper") sets ``signal_logit`` on the
+embedded apartment so that a full SeGuE exploration ends with fused feature cells near 0.4 nats,
+the level every row of the paper's tables implies; test/python/test_simulated_extractor.py
+checks the calibration targets.
 """
 from __future__ import annotations
 
@@ -67,7 +83,10 @@ class SimulatedExtractorConfig:
     feature_dim: int = 64  #: N
     seed: int = 0  #: class codes (hence the head) and the noise sequence
     stride_px: int = 14  #: patch edge [px]
-    signal_logit: float = 12.0  #: true-class logit of a perfect view (q = 1)
+    #: true-class logit of a perfect view (q = 1): the model's logit scale, the one parameter
+    #: calibrated on data (the embedded apartment, LiDAR projection: fused feature cells near
+    #: 0.4 nats, the paper's level; docs/perception.md). 12 gave 2.56 nats, 30 gave 0.51, 45 0.26
+    signal_logit: float = 35.0
     confidence_jitter: float = 0.35  #: relative std of the signal amplitude per patch and frame
     noise_std: float = 1.0  #: per-dimension feature noise per patch and frame [logit units]
     distance_half_m: float = 3.5  #: depth at which q_distance = 0.5 [m]
@@ -649,8 +668,8 @@ def calibration_figure(path, config: SimulatedExtractorConfig | None = None):
 
     ln_m = np.log(ade20k.NUM_CLASSES)
     depths = (1.0, 1.5, 2.0, 3.0, 4.0, 5.0, 7.0, 10.0)
-    table = calibration_table(config, frames=16, depths=depths)
-    vt = viewpoint_table(config)
+    table = calibration_table(config, frames=8, depths=depths)
+    vt = viewpoint_table(config, frames=12)
     fig, ax = plt.subplots(1, 3, figsize=(15, 4.2))
     for cls, style in (("wall", "o-"), ("cabinet", "s--")):
         ax[0].plot(depths, [table["single"][(cls, d)] * ln_m for d in depths], style,

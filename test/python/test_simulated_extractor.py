@@ -25,8 +25,10 @@ from segue.perception.simulated import (
 )
 
 CAM = PinholeCamera.from_hfov(320, 240, np.pi / 2)
-#: the per-frame model alone (no instance errors): what the distance / view / border tests see
-PLAIN = SimulatedExtractorConfig(instance_size_m=0.0)
+#: the per-frame model alone (no instance errors) at the logit scale its shape tests were written
+#: for (12): what the distance / view / border tests see; the calibrated defaults are tested
+#: below ("Calibration to the paper")
+PLAIN = SimulatedExtractorConfig(instance_size_m=0.0, signal_logit=12.0)
 H, W = CAM.height, CAM.width
 
 
@@ -142,7 +144,7 @@ def test_grazing_angles_and_borders_lower_confidence():
 
 def test_object_boundaries_blur_across_a_patch():
     ex = SimulatedExtractor(SimulatedExtractorConfig(noise_std=0.0, confidence_jitter=0.0,
-                                                     instance_size_m=0.0))
+                                                     instance_size_m=0.0, signal_logit=12.0))
     lab = np.full((H, W), ade20k.class_index("wall") + 1, np.uint16)
     lab[:, 7 * 14 + 7:] = ade20k.class_index("door") + 1  # boundary through patch column 7
     pf = ex.extract(wall_frame(1.5, labels=lab))
