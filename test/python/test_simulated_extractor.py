@@ -158,8 +158,9 @@ def test_object_boundaries_blur_across_a_patch():
 
 
 def test_noise_averages_out():
-    quiet = SimulatedExtractor(SimulatedExtractorConfig(noise_std=0.0, confidence_jitter=0.0))
-    noisy = SimulatedExtractor()
+    quiet = SimulatedExtractor(SimulatedExtractorConfig(noise_std=0.0, confidence_jitter=0.0,
+                                                        signal_logit=12.0))
+    noisy = SimulatedExtractor(SimulatedExtractorConfig(signal_logit=12.0))
     f = wall_frame(3.0)
     mean = np.mean([noisy.extract(f).features for _ in range(200)], axis=0)
     # the per-frame noise averages out, to the features *with* this viewpoint's instance errors
@@ -300,6 +301,16 @@ def test_instance_errors_can_be_switched_off_and_are_validated():
                 {"hard_max_logit": -1.0}, {"bias_distance_factor": 1.0}):
         with pytest.raises(ConfigError):
             SimulatedExtractorConfig(**bad)
+
+
+def test_calibrated_scale_near_views_are_confident_far_ones_not():
+    """At the calibrated logit scale (docs/perception.md): a head-on view at 1-2 m of an instance
+    without errors is below 0.4 nats, at 10 m above 2 nats."""
+    ex = SimulatedExtractor(SimulatedExtractorConfig(instance_size_m=0.0))
+    ln = np.log(150)
+    for d in (1.0, 1.5, 2.0):
+        assert mean_entropy(ex, d, frames=8) * ln < 0.4, d
+    assert mean_entropy(ex, 10.0, frames=8) * ln > 2.0
 
 
 @pytest.mark.skipif(os.environ.get("SEGUE_SLOW_TESTS") != "1",
