@@ -395,10 +395,11 @@ class SimulatedExtractor:
         p_map = p_cam @ T[:3, :3].T + T[:3, 3]
         cls = hist[patches].argmax(axis=1)
         cell = np.floor(p_map[:, :2] / c.instance_size_m).astype(np.int64)
-        key = _mix(_mix(cell[:, 0].astype(np.uint64) * np.uint64(0x9E3779B1)
-                        ^ cell[:, 1].astype(np.uint64))
-                   ^ (cls.astype(np.uint64) + np.uint64(1)) * np.uint64(0x85EBCA77)
-                   ^ np.uint64(c.seed & 0xFFFFFFFF) * np.uint64(0xC2B2AE3D27D4EB4F))
+        with np.errstate(over="ignore"):  # wrapping uint64 arithmetic is the hash
+            key = _mix(_mix(cell[:, 0].astype(np.uint64) * np.uint64(0x9E3779B1)
+                            ^ cell[:, 1].astype(np.uint64))
+                       ^ (cls.astype(np.uint64) + np.uint64(1)) * np.uint64(0x85EBCA77)
+                       ^ _mix(np.uint64(c.seed & 0xFFFFFFFF)))
         to_cam = T[:3, 3][None, :2] - p_map[:, :2]
         return _Instances(patches, cls, key, np.arctan2(to_cam[:, 1], to_cam[:, 0]),
                           np.maximum(np.hypot(to_cam[:, 0], to_cam[:, 1]), 0.05))
