@@ -216,9 +216,6 @@ def test_fuzz_map_callback_never_breaks_the_mapper(node_factory, msg):
         assert node.counters.failed_by  # counted with a reason
 
 
-@pytest.mark.xfail(raises=ValueError, strict=False,
-                   reason="issue 13 defect 2 (another branch): a map off the semantic map's "
-                          "lattice or with another resolution makes process() raise")
 @pytest.mark.parametrize("resolution, origin_x", [(0.05, -1.0), (0.1, -1.013)])
 def test_a_map_off_the_lattice_is_followed(node_factory, resolution, origin_x):
     node = node_factory()
