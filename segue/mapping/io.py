@@ -80,7 +80,8 @@ def save_semantic_map(smap: SemanticMap, path: str | Path,
     npz = stem.with_suffix(".npz")
     np.savez(npz, header=np.array(json.dumps(header)), features=feats, gx=cells["gx"],
              gy=cells["gy"], weight=cells["weight"], score=cells["score"],
-             classes=cells["classes"], converged=cells["converged"])
+             classes=cells["classes"], converged=cells["converged"],
+             checkpoint_ref=cells["checkpoint_ref"], checkpoint_pending=cells["checkpoint_pending"])
     stem.with_suffix(".json").write_text(json.dumps(header, indent=2) + "\n")
     if occupancy is not None:
         save_map_server(occupancy, stem.parent / (stem.name + "_occupancy"))
@@ -103,6 +104,9 @@ MAX_EXPANSION = 64  #: a compressed array may expand at most this much
 _ARRAYS = {"features": (np.float16, 2), "gx": (np.int32, 1), "gy": (np.int32, 1),
            "weight": (np.float32, 1), "score": (np.float32, 1), "classes": (np.int16, 1),
            "converged": (np.uint8, 1)}
+#: the per-cell convergence-checkpoint state (score at the last checkpoint, NaN = none yet; updated
+#: since): written since the mapper resumes from checkpoints, optional when reading (older files)
+_STATE_ARRAYS = {"checkpoint_ref": (np.float32, 1), "checkpoint_pending": (np.uint8, 1)}
 #: header keys load_semantic_map needs, with the JSON types they must have
 _HEADER_KEYS = {"format": (str,), "version": (int,), "resolution_m": (int, float),
                 "origin_x_m": (int, float), "origin_y_m": (int, float), "width": (int,),
@@ -245,7 +249,13 @@ def load_semantic_map(path: str | Path, head: LinearHead,
                                   f"({head.name!r}, checksum {head.checksum})")
         n = header["num_cells"]
         data = {}
-        for key, (dtype, ndim) in _ARRAYS.items():
+        members = {name[:-4] for name in zf.namelist() if name.endswith(".npy")}
+        state = [k for k in _STATE_ARRAYS if k in members]
+        if state and len(state) != len(_STATE_ARRAYS):
+            raise _fail(npz_path, f"holds {state[0]!r} without "
+                                  f"{[k for k in _STATE_ARRAYS if k not in state][0]!r}")
+        wanted = {**_ARRAYS, **({k: _STATE_ARRAYS[k] for k in state})}
+        for key, (dtype, ndim) in wanted.items():
             shape = (n, head.feature_dim) if ndim == 2 else (n,)
 
             def ok(got_dtype, got_shape, dtype=dtype, shape=shape):

@@ -559,8 +559,10 @@ class SemanticMap:
     # used by io.load_semantic_map
     def _restore(self, arrays: dict[str, np.ndarray], origin_g: tuple[int, int],
                  geometry: GridGeometry) -> None:
+        # the convergence-checkpoint state of each cell, where the file holds it
         self._store.add_cells(arrays["gx"], arrays["gy"], arrays["weight"], arrays["score"],
-                              arrays["classes"], arrays["converged"], arrays["features"])
+                              arrays["classes"], arrays["converged"], arrays["features"],
+                              arrays.get("checkpoint_ref"), arrays.get("checkpoint_pending"))
         self._anchor = GridGeometry(
             1, 1, geometry.resolution_m,
             geometry.origin_x_m - origin_g[0] * geometry.resolution_m,

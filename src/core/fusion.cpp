@@ -781,8 +781,16 @@ int64_t FeatureStore::addCell(const FusedCell& cell, const uint16_t* bits) {
   c.score[o] = cell.score;
   c.cls[o] = cell.cls;
   c.conv[o] = cell.converged ? 1 : 0;
-  c.ref[o] = cell.score;  // a loaded cell's reference is the score it was saved with
-  c.dirty[o] = 0;
+  if (cell.has_checkpoint_state) {  // as it was saved: reference (NaN: none yet) and pending
+    if (!(std::isnan(cell.checkpoint_ref) || (cell.checkpoint_ref >= 0.0f && cell.checkpoint_ref <= 1.0f)))
+      throw std::invalid_argument("FeatureStore::addCell: checkpoint_ref must be NaN or in [0, 1]");
+    c.ref[o] = cell.checkpoint_ref;
+    c.dirty[o] = cell.checkpoint_pending ? 1 : 0;
+    if (c.dirty[o]) impl_->dirty_slots.push_back(slot);
+  } else {
+    c.ref[o] = cell.score;  // a map saved without the state: the reference is its saved score
+    c.dirty[o] = 0;
+  }
   std::memcpy(static_cast<void*>(&c.feat[o * config_.feature_dim]), bits,
               sizeof(uint16_t) * config_.feature_dim);
   return slot;
@@ -799,6 +807,9 @@ FusedCell FeatureStore::cell(int64_t slot) const {
   fc.score = c.score[o];
   fc.cls = c.cls[o];
   fc.converged = c.conv[o];
+  fc.has_checkpoint_state = true;
+  fc.checkpoint_ref = c.ref[o];
+  fc.checkpoint_pending = c.dirty[o];
   return fc;
 }
 

@@ -237,7 +237,8 @@ void def_fusion_bindings(py::module_& m) {
       .def(
           "add_cells",
           [](FeatureStore& s, py::object gx_obj, py::object gy_obj, py::object w_obj,
-             py::object score_obj, py::object cls_obj, py::object conv_obj, py::object feat_obj) {
+             py::object score_obj, py::object cls_obj, py::object conv_obj, py::object feat_obj,
+             py::object ref_obj, py::object pending_obj) {
             auto gx = require_array<int32_t>(gx_obj, "gx", 1);
             const py::ssize_t k = gx.shape(0);
             auto gy = require_array<int32_t>(gy_obj, "gy", 1, {k});
@@ -245,6 +246,15 @@ void def_fusion_bindings(py::module_& m) {
             auto sc = require_array<float>(score_obj, "score", 1, {k});
             auto cls = require_array<int16_t>(cls_obj, "classes", 1, {k});
             auto cv = require_array<uint8_t>(conv_obj, "converged", 1, {k});
+            if (ref_obj.is_none() != pending_obj.is_none())
+              throw py::value_error("checkpoint_ref and checkpoint_pending come together (or neither)");
+            const bool with_state = !ref_obj.is_none();
+            py::array_t<float, py::array::c_style> ref;
+            py::array_t<uint8_t, py::array::c_style> pending;
+            if (with_state) {
+              ref = require_array<float>(ref_obj, "checkpoint_ref", 1, {k});
+              pending = require_array<uint8_t>(pending_obj, "checkpoint_pending", 1, {k});
+            }
             py::array feat = require_float16(feat_obj, "features", 2, {k, s.config().feature_dim});
             const uint16_t* bits = static_cast<const uint16_t*>(feat.data());
             for (py::ssize_t i = 0; i < k; ++i) {
@@ -255,6 +265,11 @@ void def_fusion_bindings(py::module_& m) {
               c.score = sc.data()[i];
               c.cls = cls.data()[i];
               c.converged = cv.data()[i];
+              if (with_state) {
+                c.has_checkpoint_state = true;
+                c.checkpoint_ref = ref.data()[i];
+                c.checkpoint_pending = pending.data()[i];
+              }
               if (!(c.score >= 0.0f && c.score <= 1.0f))
                 throw py::value_error("score: values must lie in [0, 1]");
               try {
@@ -265,9 +280,13 @@ void def_fusion_bindings(py::module_& m) {
             }
           },
           py::arg("gx"), py::arg("gy"), py::arg("weight"), py::arg("score"), py::arg("classes"),
-          py::arg("converged"), py::arg("features"),
+          py::arg("converged"), py::arg("features"), py::arg("checkpoint_ref") = py::none(),
+          py::arg("checkpoint_pending") = py::none(),
           "Append cells (loading a map): int32 gx, gy; float32 weight (> 0), score; int16 "
-          "classes; uint8 converged; float16 features (k, N). The caller ensures unique cells.")
+          "classes; uint8 converged; float16 features (k, N); optionally the convergence-"
+          "checkpoint state as cell_arrays() gives it (float32 checkpoint_ref, NaN = none yet; "
+          "uint8 checkpoint_pending), else each reference is its score and none is pending. "
+          "The caller ensures unique cells.")
       .def(
           "cell_arrays",
           [](const FeatureStore& s) {
@@ -276,6 +295,10 @@ void def_fusion_bindings(py::module_& m) {
             auto w = vector_array<float>(k), sc = vector_array<float>(k);
             auto cls = vector_array<int16_t>(k);
             auto cv = vector_array<uint8_t>(k);
+            auto ref = vector_array<float>(k);
+            auto pending = vector_array<uint8_t>(k);
+            float* pref = ref.mutable_data();
+            uint8_t* ppending = pending.mutable_data();
             int32_t* pgx = gx.mutable_data();
             int32_t* pgy = gy.mutable_data();
             float* pw = w.mutable_data();
@@ -290,6 +313,8 @@ void def_fusion_bindings(py::module_& m) {
               psc[i] = c.score;
               pcls[i] = c.cls;
               pcv[i] = c.converged;
+              pref[i] = c.checkpoint_ref;
+              ppending[i] = c.checkpoint_pending;
             }
             py::dict d;
             d["gx"] = gx;
@@ -298,9 +323,13 @@ void def_fusion_bindings(py::module_& m) {
             d["score"] = sc;
             d["classes"] = cls;
             d["converged"] = cv;
+            d["checkpoint_ref"] = ref;
+            d["checkpoint_pending"] = pending;
             return d;
           },
-          "Per-slot arrays (copies), indexed by slot: gx, gy, weight, score, classes, converged.")
+          "Per-slot arrays (copies), indexed by slot: gx, gy, weight, score, classes, converged, "
+          "checkpoint_ref (score at the last convergence checkpoint, NaN = none yet) and "
+          "checkpoint_pending (updated since it).")
       .def(
           "features",
           [](const FeatureStore& s, py::object slots_obj) {

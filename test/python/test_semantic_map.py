@@ -395,3 +395,56 @@ def test_input_validation(rng):
         SemanticMapConfig(convergence_test="often")
     with pytest.raises(ConfigError, match="checkpoint_distance_m"):
         SemanticMapConfig(checkpoint_distance_m=0.0)
+
+
+def test_checkpoint_state_of_every_cell_survives_save_and_load(rng, tmp_path):
+    """A mapper restarted from a checkpoint file goes on exactly as the one that wrote it: each
+    cell's score at the last convergence checkpoint (NaN before its first) and whether it was
+    updated since are saved, so pending cells are tested at the next checkpoint, not a later one."""
+    head = make_head(rng)
+    cfg = SemanticMapConfig(convergence_test="checkpoint")
+    smap = SemanticMap(GEO, head, cfg)
+    frames = [random_frame(rng, 600, head.feature_dim, GEO, extent=0.5 + 0.1 * k)
+              for k in range(8)]
+    for k in range(4):
+        smap.integrate(*frames[k])
+        if k % 2 == 1:
+            smap.checkpoint()
+    smap.integrate(*frames[4])  # updated since the last checkpoint: pending
+    before = smap.cell_arrays()
+    assert before["checkpoint_pending"].any() and not before["checkpoint_pending"].all()
+    assert np.isnan(before["checkpoint_ref"]).any()  # cells first seen in frame 4
+    assert smap.pending_checkpoint_cells == int(before["checkpoint_pending"].sum())
+    smap.save(tmp_path / "m")
+    loaded = SemanticMap.load(tmp_path / "m", head, cfg)
+    after = loaded.cell_arrays()
+    for key in before:
+        np.testing.assert_array_equal(after[key], before[key], err_msg=key)
+    assert loaded.pending_checkpoint_cells == smap.pending_checkpoint_cells
+    for m in (smap, loaded):  # the same future on both
+        st = m.checkpoint()
+        m.integrate(*frames[5])
+        m.integrate(*frames[6])
+        st = m.checkpoint()
+    assert st["cells_converged"] > 0
+    np.testing.assert_array_equal(loaded.converged_mask(), smap.converged_mask())
+    np.testing.assert_array_equal(loaded.score_grid(), smap.score_grid())
+
+
+def test_maps_saved_without_checkpoint_state_still_load(rng, tmp_path):
+    head = make_head(rng, n=8)
+    smap = SemanticMap(GEO, head)
+    smap.integrate(*random_frame(rng, 200, 8, GEO))
+    npz = smap.save(tmp_path / "m")
+    with np.load(npz) as z:  # an older file: no checkpoint_ref / checkpoint_pending members
+        arrays = {k: z[k] for k in z.files if not k.startswith("checkpoint_")}
+    np.savez(npz, **arrays)
+    loaded = SemanticMap.load(tmp_path / "m", head)
+    cells = loaded.cell_arrays()
+    np.testing.assert_array_equal(cells["checkpoint_ref"], cells["score"])  # reference = score
+    assert not cells["checkpoint_pending"].any()
+    arrays.pop("score")  # ... but only one of the two state arrays is a broken file
+    np.savez(npz, score=smap.cell_arrays()["score"],
+             checkpoint_ref=smap.cell_arrays()["checkpoint_ref"], **arrays)
+    with pytest.raises(ValueError, match="checkpoint_pending"):
+        SemanticMap.load(tmp_path / "m", head)

@@ -20,6 +20,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -95,6 +96,13 @@ struct FusedCell {
   float score = 1.0f;
   int16_t cls = -1;
   uint8_t converged = 0;
+  //! Convergence-checkpoint state (ConvergenceTest::kCheckpoint): the score at the last
+  //! checkpoint that saw the cell updated (NaN: none yet) and whether it was updated since.
+  //! cell() always fills them; addCell() takes them only with has_checkpoint_state, else the
+  //! cell's reference is its score and it is not pending (maps saved without this state).
+  bool has_checkpoint_state = false;
+  float checkpoint_ref = std::numeric_limits<float>::quiet_NaN();
+  uint8_t checkpoint_pending = 0;
 };
 
 //! Sparse store of fused features with the incremental score and convergence update.
