@@ -32,6 +32,7 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, Poi
 from segue.camera import PinholeCamera
 from segue.grid import GridGeometry, OccupancyGrid, resample_aligned
 from segue.msg import ClassMap, ScoreGrid
+from segue.results import json_safe  # noqa: F401 (re-exported: the nodes import it from here)
 from segue.transforms import make_T, rot_z
 
 # ---------------------------------------------------------------------------------------------
@@ -44,18 +45,6 @@ def to_time(seconds: float) -> rospy.Time:
     return rospy.Time.from_sec(max(0.0, float(seconds)))
 
 
-def json_safe(v):
-    """A JSON-safe copy of ``v``: numpy scalars become Python numbers, NaN/Inf become None
-    (strict JSON has no NaN), tuples become lists."""
-    if isinstance(v, dict):
-        return {str(k): json_safe(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [json_safe(x) for x in v]
-    if isinstance(v, (np.floating, np.integer, np.bool_)):
-        v = v.item()
-    if isinstance(v, float) and not np.isfinite(v):
-        return None
-    return v
 
 
 # ---------------------------------------------------------------------------------------------
