@@ -750,10 +750,16 @@ def validate_camera_info(msg: CameraInfo) -> None:
         raise ValueError(f"camera_info: non-finite distortion: {', '.join(bad)}")
 
 
-def check_image_size(msg: Image, camera: PinholeCamera, what: str = "image") -> None:
-    """ValueError when an Image's size differs from its camera's (``what`` names the image)."""
-    if (int(msg.width), int(msg.height)) != (camera.width, camera.height):
-        raise ValueError(f"{what} is {msg.width} x {msg.height} px, camera_info says "
+def check_image_size(image, camera: PinholeCamera, what: str = "image") -> None:
+    """ValueError when an image's size differs from its camera's (``what`` names the image).
+    ``image`` is a sensor_msgs/Image or decoded pixels (an array, rows x columns first): a
+    CompressedImage carries no size, so it is checked once decoded."""
+    if isinstance(image, np.ndarray):
+        width, height = int(image.shape[1]), int(image.shape[0])
+    else:
+        width, height = int(image.width), int(image.height)
+    if (width, height) != (camera.width, camera.height):
+        raise ValueError(f"{what} is {width} x {height} px, camera_info says "
                          f"{camera.width} x {camera.height}")
 
 

@@ -415,7 +415,7 @@ class SemanticMapperNode:
             return None
         try:
             for key in ("image", "depth", "labels"):
-                if named.get(key) is not None:
+                if hasattr(named.get(key), "width"):  # raw Images; compressed once decoded
                     check_image_size(named[key], camera, key)
         except ValueError as exc:
             self.counters.fail("image size")
@@ -464,6 +464,14 @@ class SemanticMapperNode:
         except ValueError as exc:
             self.counters.fail("bad data")
             rospy.logwarn_throttle(5.0, f"semantic_mapper: bad image: {exc}")
+            return False
+        try:  # a CompressedImage's size is known only now
+            for key, pixels in (("image", rgb), ("depth", depth)):
+                if pixels is not None and not hasattr(named.get(key), "width"):
+                    check_image_size(pixels, camera, key)
+        except ValueError as exc:
+            self.counters.fail("image size")
+            rospy.logwarn_throttle(5.0, f"semantic_mapper: set dropped: {exc}")
             return False
         stamp_s = image.header.stamp.to_sec()
         frame = CameraFrame(rgb, camera, stamp_s, depth, labels, image.header.frame_id, T_map_cam)

@@ -67,7 +67,7 @@ def node_factory():
                 mock.patch.object(smn.tf2_ros, "TransformListener", _Fake), \
                 mock.patch.object(smn.message_filters, "Subscriber", _Fake), \
                 mock.patch.object(smn.message_filters, "ApproximateTimeSynchronizer", _Fake):
-            node = smn.SemanticMapperNode(config)
+            node = smn.SemanticMapperNode(config, run_id="fuzz")  # no master: no /run_id
         grid = OccupancyGrid(np.zeros((60, 60), np.int8), GridGeometry(60, 60, 0.1, -1.0, -3.0))
         node._on_map(cv.occupancy_to_msg(grid, "map", STAMP))
         made.append(node)
@@ -225,3 +225,21 @@ def test_a_map_off_the_lattice_is_followed(node_factory, resolution, origin_x):
     node._on_map(cv.occupancy_to_msg(grid, "map", STAMP))
     assert node.process(good_set()) is True
     assert node.smap.geometry == grid.geometry
+
+
+def test_compressed_images_are_fused_and_their_size_checked_once_decoded(node_factory):
+    """A CompressedImage carries no width or height: its size is checked on the decoded pixels
+    (before the merge of both features, every compressed set failed with an AttributeError)."""
+    node = node_factory()
+    msgs = good_set()
+    msgs[0] = cv.compressed_image_to_msg(np.full((CAM.height, CAM.width, 3), 120, np.uint8),
+                                         "rgb8", "cam", STAMP)
+    msgs[2] = cv.compressed_depth_to_msg(np.full((CAM.height, CAM.width), 2.0, np.float32),
+                                         "cam", STAMP)
+    assert node.process(msgs) is True
+    assert node.counters.fused == 1 and not node.counters.failed_by
+    small = good_set()
+    small[0] = cv.compressed_image_to_msg(np.full((CAM.height, 40, 3), 120, np.uint8),
+                                          "rgb8", "cam", STAMP)
+    assert node.process(small) is False
+    assert node.counters.failed_by == {"image size": 1}
