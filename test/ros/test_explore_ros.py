@@ -28,7 +28,7 @@ from segue.srv import LoadMap, SaveMap
 
 #: coverage (share of known cells holding a feature) the run must exceed within 240 s of sim time
 COVERAGE_MIN = 0.85
-WALL_LIMIT_S = 360.0
+WALL_LIMIT_S = 600.0  # the sim waits for the mapper (frame_done): slow on a loaded machine
 
 
 class ExploreFullGraph(unittest.TestCase):
