@@ -22,6 +22,9 @@ option(SEGUE_SANITIZE "Build with -fsanitize=address,undefined" OFF)
 if(SEGUE_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
+  # the sanitizers' instrumentation makes GCC 12 see false "maybe uninitialized" paths in
+  # boost::signals2 (message_filters) and boost::optional; the sanitizers check the real thing
+  list(APPEND SEGUE_WARNINGS -Wno-maybe-uninitialized)
 endif()
 
 # pybind11 under catkin: the Python3 targets must exist before pybind11 looks for Python.
