@@ -81,11 +81,18 @@ print("check_py38: Python %s, numpy %s, scipy %s, PyYAML %s, matplotlib %s, Open
   overlay=$venv/overlay
   ext=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_config_var("EXT_SUFFIX"))')
   so=$overlay/segue/_core$ext
-  newest=$(ls -t "$repo"/src/python/* "$repo"/include/segue/core/* "$lib/libsegue_core.so" | head -n 1)
+  newest=$(ls -t "$repo"/src/python/* "$repo"/include/segue/core/* "$lib"/libsegue_*.so | head -n 1)
   if [ ! -f "$so" ] || [ "$newest" -nt "$so" ]; then
     mkdir -p "$overlay/segue"
     py_inc=$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
     pb_inc=$("$venv/bin/python" -c 'import pybind11; print(pybind11.get_include())')
+    # the simulator library (rasteriser, A*; Embree's ray caster when it was built with it)
+    sim_libs=() sim_flags=()
+    if [ -f "$lib/libsegue_sim.so" ]; then
+      sim_libs=(-lsegue_sim)
+      nm -D --defined-only "$lib/libsegue_sim.so" | grep -q rtcNewDevice \
+        || ldd "$lib/libsegue_sim.so" | grep -q libembree && sim_flags=(-DSEGUE_WITH_EMBREE=1)
+    fi
     cxx=(c++)
     command -v ccache >/dev/null && cxx=(ccache c++)
     echo "check_py38: compiling segue._core for Python 3.8 (pybind11 $("$venv/bin/python" -c \
@@ -94,7 +101,8 @@ print("check_py38: Python %s, numpy %s, scipy %s, PyYAML %s, matplotlib %s, Open
     "${cxx[@]}" -std=c++17 -O1 -shared -fPIC -fvisibility=hidden -Wall -Wextra -Werror \
       -isystem "$pb_inc" -isystem "$py_inc" -I "$repo/include" \
       $(pkg-config --cflags-only-I eigen3 opencv4 | sed 's/-I/-isystem /g') \
-      "$repo"/src/python/*.cpp -L "$lib" -lsegue_core -Wl,-rpath,"$lib" -o "$so.tmp"
+      "${sim_flags[@]}" "$repo"/src/python/*.cpp -L "$lib" -lsegue_core "${sim_libs[@]}" \
+      -Wl,-rpath,"$lib" -o "$so.tmp"
     mv "$so.tmp" "$so"
   fi
 
