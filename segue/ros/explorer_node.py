@@ -272,7 +272,7 @@ class ServiceScorer:
         poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
         res = self._proxy([Pose2DMsg(float(x), float(y), float(t)) for x, y, t in poses])
         self.calls += 1
-        if not res.success:  # the scorer says why (segue/ScorePoses success/message)
+        if not getattr(res, "success", True):  # the scorer says why (ScorePoses success/message)
             raise rospy.ServiceException(f"{self.service}: {res.message}")
         if not (len(res.scores) == len(res.visible_counts) == len(res.score_sums) == len(poses)):
             raise ValueError(f"score_poses answered {len(res.scores)} scores for {len(poses)} "
@@ -284,7 +284,7 @@ class ServiceScorer:
         if extra is not None:
             grid = occupancy
             if self.seal:
-                from segue.exploration.scores import seal_wall_gaps
+                from segue.core import seal_wall_gaps
 
                 grid = seal_wall_gaps(occupancy)
             sg = np.asarray(score_grid, np.float64)
@@ -323,7 +323,7 @@ class ServiceScorer:
         from segue.core import view_mask
 
         if self.seal and not sealed:
-            from segue.exploration.scores import seal_wall_gaps
+            from segue.core import seal_wall_gaps
 
             occupancy = seal_wall_gaps(occupancy)
         return np.asarray(view_mask(occupancy, tuple(float(v) for v in pose), self.view_config),
