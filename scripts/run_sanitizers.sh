@@ -26,7 +26,9 @@ if ! (cd "$ws" && catkin_make -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCMAKE_BUILD
   exit 1
 fi
 # shellcheck disable=SC1091
+set +u  # catkin's setup scripts read unset variables
 source "$ws/devel/setup.bash"
+set -u
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 failures=()
 for t in segue_core_gtest segue_ros_gtest; do
