@@ -149,6 +149,7 @@ TEST(CloudLayout, SeededFuzzNeverAcceptsALayoutThatReadsOutOfBounds) {
     const std::string why = segue::checkCloudLayout(c);
     if (!why.empty()) continue;
     ++accepted;
+    if (std::uint64_t(c.width) * c.height == 0) continue;  // the shells skip PCL for no points
     pcl::PointCloud<pcl::PointXYZ> out;
     pcl::fromROSMsg(c, out);
     ASSERT_EQ(out.size(), std::size_t(c.width) * c.height);

@@ -246,7 +246,9 @@ struct OccupancyMapperRos::Impl {
       return;
     }
     Cloud cloud;
-    pcl::fromROSMsg(*msg, cloud);
+    // no points: nothing to convert (pcl::fromROSMsg indexes data[0] even then: UB on an empty
+    // buffer, found by UBSan)
+    if (std::uint64_t(msg->width) * msg->height > 0) pcl::fromROSMsg(*msg, cloud);
     const std::size_t n_in = cloud.size();
 
     // NaN/Inf (no-return) points.
