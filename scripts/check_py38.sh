@@ -90,8 +90,9 @@ print("check_py38: Python %s, numpy %s, scipy %s, PyYAML %s, matplotlib %s, Open
     sim_libs=() sim_flags=()
     if [ -f "$lib/libsegue_sim.so" ]; then
       sim_libs=(-lsegue_sim)
-      nm -D --defined-only "$lib/libsegue_sim.so" | grep -q rtcNewDevice \
-        || ldd "$lib/libsegue_sim.so" | grep -q libembree && sim_flags=(-DSEGUE_WITH_EMBREE=1)
+      # (the output first: grep -q closing the pipe early fails the pipeline under pipefail)
+      linked=$(ldd "$lib/libsegue_sim.so" || true)
+      case "$linked" in *libembree*) sim_flags=(-DSEGUE_WITH_EMBREE=1) ;; esac
     fi
     cxx=(c++)
     command -v ccache >/dev/null && cxx=(ccache c++)

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 PACKAGE = Path(__file__).resolve().parents[2] / "segue"
 TESTING = PACKAGE / "testing"
 
@@ -109,6 +111,9 @@ def _config_annotations_3_9_plus(source: str) -> list[str]:
     return bad
 
 
+@pytest.mark.skipif(sys.version_info < (3, 9),
+                    reason="reads the annotations with ast.unparse (3.9+); under 3.8 itself every "
+                           "Config is parsed for real by the other tests")
 def test_config_annotations_evaluate_under_python_3_8():
     probe = ("@dataclass(frozen=True)\nclass XConfig:\n    a: tuple[float, ...] = ()\n"
              "    b: Optional[Tuple[int, int]] = None\n    c: str | None = None\n"
