@@ -103,11 +103,14 @@ def _config_annotations_3_9_plus(source: str) -> list[str]:
     for node in ast.walk(ast.parse(source)):
         if not (isinstance(node, ast.ClassDef) and node.name.endswith(("Config", "Settings"))):
             continue
-        if not any("dataclass" in ast.unparse(d) for d in node.decorator_list):
+        if not any("dataclass" in ast.unparse(d) for d in node.decorator_list):  # novermin
             continue
         for st in node.body:
-            if isinstance(st, ast.AnnAssign) and _PEP585_604.search(ast.unparse(st.annotation)):
-                bad.append(f"{node.name}.{ast.unparse(st.target)}: {ast.unparse(st.annotation)}")
+            if not isinstance(st, ast.AnnAssign):
+                continue
+            text = ast.unparse(st.annotation)  # novermin
+            if _PEP585_604.search(text):
+                bad.append(f"{node.name}.{ast.unparse(st.target)}: {text}")  # novermin
     return bad
 
 
