@@ -1,4 +1,5 @@
-"""Per-scan time of the occupancy mapper: the 2D fast path against OctoMap at a few resolutions.
+"""Per-scan time of the occupancy mapper: the 2D fast path and the voxel columns (the default, the
+paper's grid) against OctoMap at a few resolutions.
 
 A synthetic VLP-16 scan (16 rings x 1800 azimuths, -15..+15 degrees) of a 14 m x 10 m room with a
 2.6 m ceiling, furniture boxes and pillars (ranges up to ~10 m), from poses along a short drive.
@@ -94,7 +95,8 @@ def main() -> None:
     print(f"scan: {n} points (16 x 1800), ranges {ranges.min():.2f}..{ranges.max():.2f} m, "
           f"{len(scans)} scans; grid cells 0.05 m; max range 10 m")
 
-    rows = [("grid2d (2D fast path)", core.OccupancyMapperConfig(backend="grid2d"))]
+    rows = [("grid2d (2D fast path)", core.OccupancyMapperConfig(backend="grid2d")),
+            ("columns (paper's grid)", core.OccupancyMapperConfig(backend="columns"))]
     for r in args.resolutions:
         rows.append((f"octomap {r:.2f} m", core.OccupancyMapperConfig(
             backend="octomap", octomap_resolution_m=r)))
@@ -106,8 +108,9 @@ def main() -> None:
         print(f"{name:<24}{r['ms']:>10.1f}{r['cpu_ms']:>10.1f}{r['first_ms']:>10.1f}"
               f"{r['ms'] / base:>10.1f}{r['known']:>9}{r['occupied']:>9}")
     target = 50.0
-    verdict = "meets" if base <= target else "MISSES"
-    print(f"2D fast path: {base:.1f} ms per VLP-16 scan, {verdict} the {target:.0f} ms target")
+    for name, r in results[:2]:
+        verdict = "meets" if r["ms"] <= target else "MISSES"
+        print(f"{name}: {r['ms']:.1f} ms per VLP-16 scan, {verdict} the {target:.0f} ms target")
 
 
 if __name__ == "__main__":

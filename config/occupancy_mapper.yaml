@@ -21,9 +21,10 @@ markers_period_s: 1.0       # at most one marker array per period [s]
 octomap_path: segue_octomap.bt   # default file of ~save_octomap (relative to ROS_HOME)
 
 # --- Mapping (segue::OccupancyMapperConfig) ---------------------------------------------------
-backend: grid2d             # grid2d (2D fast path) | octomap (OctoMap + projection)
+backend: columns            # columns (voxel columns projected: the paper's grid) | grid2d (2D fast path) | octomap
 resolution_m: 0.05          # grid cell edge [m]
 octomap_resolution_m: 0.05  # voxel edge [m] (octomap backend)
+column_bin_height_m: 0.05   # height of a column's voxel [m] (columns backend)
 min_range_m: 0.0            # nearer points are dropped [m]
 max_range_m: 30.0           # rays are cut here: free space up to it, no obstacle [m] (VLP-16 indoors)
 obstacle_min_z_m: 0.10      # map z of the obstacle band's bottom: below = floor, clears only [m]

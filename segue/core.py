@@ -268,7 +268,7 @@ class PoseScorer:
 # =============================================================================================
 
 #: Names of the occupancy mapper's backends.
-OCCUPANCY_BACKENDS = ("grid2d", "octomap")
+OCCUPANCY_BACKENDS = ("columns", "grid2d", "octomap")
 
 # The defaults live in the C++ struct (also used by the ROS nodelet); the dataclass reads them.
 _OCC_DEFAULTS = _core.OccupancyMapperConfig()
@@ -284,10 +284,13 @@ class OccupancyMapperConfig:
     construction (:class:`segue.config.ConfigError` naming the field).
     """
 
+    #: "columns" (voxel columns over the band, projected: the paper's grid, the default),
     #: "grid2d" (2D ray casting with log-odds, the fast path) or "octomap" (OctoMap + projection)
     backend: str = _OCC_DEFAULTS.backend
     resolution_m: float = _OCC_DEFAULTS.resolution_m  #: 2D cell edge [m]
     octomap_resolution_m: float = _OCC_DEFAULTS.octomap_resolution_m  #: voxel edge [m]
+    #: height of a voxel of a cell's column (columns backend) [m]
+    column_bin_height_m: float = _OCC_DEFAULTS.column_bin_height_m
     min_range_m: float = _OCC_DEFAULTS.min_range_m  #: nearer points are dropped [m]
     max_range_m: float = _OCC_DEFAULTS.max_range_m  #: longer rays are cut, no obstacle [m]
     obstacle_min_z_m: float = _OCC_DEFAULTS.obstacle_min_z_m  #: band bottom; below = floor [m]

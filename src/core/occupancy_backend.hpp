@@ -33,6 +33,8 @@ struct Ray2D {
   //! segment from the sensor origin to the end: [clear_from, clear_to]; [0, 1] = all of it.
   double clear_from = 0.0;
   double clear_to = 1.0;
+  //! Height of the (cut) end [m, map z]: the columns backend walks the ray in 3D.
+  double end_z_m = 0.0;
 };
 
 //! One scan after the front end (filtered, transformed into the map frame).
@@ -88,12 +90,18 @@ class Backend {
   //! Applies the scan; counts changed output cells in stats.cells_changed.
   virtual void insert(const PreparedScan& scan, GridStore& grid, OccupancyScanStats& stats) = 0;
   virtual bool hasOctomap() const { return false; }
+  //! The backend's name in messages ("columns", "grid2d", "octomap").
+  void setName(const std::string& name) { name_ = name; }
   virtual void saveOctomap(const std::string& path) const;
   virtual void forEachOccupiedVoxel(
       const std::function<void(double, double, double, double)>& /*visit*/) const {}
+
+ protected:
+  std::string name_;
 };
 
 std::unique_ptr<Backend> makeGrid2DBackend(const OccupancyMapperConfig& config);
+std::unique_ptr<Backend> makeColumnsBackend(const OccupancyMapperConfig& config);
 std::unique_ptr<Backend> makeOctomapBackend(const OccupancyMapperConfig& config);
 
 }  // namespace segue::occupancy_detail

@@ -28,6 +28,12 @@ const OccupancyMapperConfig& OccupancyMapperConfig::checkValid() const {
   require(finite(resolution_m) && resolution_m > 0.0, "resolution_m must be finite and > 0");
   require(finite(octomap_resolution_m) && octomap_resolution_m > 0.0,
           "octomap_resolution_m must be finite and > 0");
+  require(finite(column_bin_height_m) && column_bin_height_m > 0.0,
+          "column_bin_height_m must be finite and > 0");
+  require(backend != Backend::kColumns ||
+              (obstacle_max_z_m - obstacle_min_z_m) / column_bin_height_m <= 64.0 + 1e-9,
+          "(obstacle_max_z_m - obstacle_min_z_m) / column_bin_height_m must be <= 64 voxels "
+          "(columns backend)");
   require(finite(min_range_m) && min_range_m >= 0.0, "min_range_m must be finite and >= 0");
   require(finite(max_range_m) && max_range_m > min_range_m,
           "max_range_m must be finite and > min_range_m");
@@ -63,14 +69,21 @@ const OccupancyMapperConfig& OccupancyMapperConfig::checkValid() const {
 }
 
 OccupancyMapperConfig::Backend parseOccupancyBackend(const std::string& name) {
+  if (name == "columns") return OccupancyMapperConfig::Backend::kColumns;
   if (name == "grid2d") return OccupancyMapperConfig::Backend::kGrid2D;
   if (name == "octomap") return OccupancyMapperConfig::Backend::kOctomap;
-  throw std::invalid_argument("OccupancyMapperConfig: backend must be 'grid2d' or 'octomap', got '" +
-                              name + "'");
+  throw std::invalid_argument(
+      "OccupancyMapperConfig: backend must be 'columns', 'grid2d' or 'octomap', got '" + name +
+      "'");
 }
 
 std::string toString(OccupancyMapperConfig::Backend backend) {
-  return backend == OccupancyMapperConfig::Backend::kOctomap ? "octomap" : "grid2d";
+  switch (backend) {
+    case OccupancyMapperConfig::Backend::kColumns: return "columns";
+    case OccupancyMapperConfig::Backend::kGrid2D: return "grid2d";
+    case OccupancyMapperConfig::Backend::kOctomap: return "octomap";
+  }
+  return "?";
 }
 
 OccupancyScanStats& OccupancyScanStats::operator+=(const OccupancyScanStats& o) {
@@ -94,7 +107,8 @@ namespace occupancy_detail {
 
 void Backend::saveOctomap(const std::string& /*path*/) const {
   throw std::runtime_error(
-      "OccupancyMapper: no OctoMap to save (backend is 'grid2d'; use backend 'octomap')");
+      "OccupancyMapper: no OctoMap to save (only backend 'octomap' keeps one; this one is '" +
+      name_ + "')");
 }
 
 namespace {
@@ -195,9 +209,18 @@ class OccupancyMapper::Impl {
  public:
   explicit Impl(const OccupancyMapperConfig& config) : config_(config.checkValid()) {
     grid_.geometry.resolution_m = config_.resolution_m;
-    backend_ = config_.backend == OccupancyMapperConfig::Backend::kOctomap
-                   ? occupancy_detail::makeOctomapBackend(config_)
-                   : occupancy_detail::makeGrid2DBackend(config_);
+    switch (config_.backend) {
+      case OccupancyMapperConfig::Backend::kOctomap:
+        backend_ = occupancy_detail::makeOctomapBackend(config_);
+        break;
+      case OccupancyMapperConfig::Backend::kGrid2D:
+        backend_ = occupancy_detail::makeGrid2DBackend(config_);
+        break;
+      case OccupancyMapperConfig::Backend::kColumns:
+        backend_ = occupancy_detail::makeColumnsBackend(config_);
+        break;
+    }
+    backend_->setName(toString(config_.backend));
   }
 
   OccupancyScanStats insertScan(const float* xyz, std::size_t n, std::size_t stride,
@@ -313,6 +336,7 @@ class OccupancyMapper::Impl {
         kind = RayKind::kHit;
       }
       Ray2D ray{end.x(), end.y(), kind};
+      ray.end_z_m = end.z();
       if (kind != RayKind::kIgnored && std::isfinite(c.clear_max_z_m)) {
         // the way is the segment o -> end; z is linear along it
         const double zc = c.clear_max_z_m, z0 = o.z(), z1 = end.z();

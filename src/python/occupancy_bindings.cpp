@@ -47,9 +47,12 @@ void def_occupancy_bindings(py::module_& m) {
       .def_property(
           "backend", [](const Config& c) { return toString(c.backend); },
           [](Config& c, const std::string& s) { c.backend = parseOccupancyBackend(s); },
-          "'grid2d' (2D fast path) or 'octomap' (OctoMap + projection).")
+          "'columns' (voxel columns: the paper's projected 3D map), 'grid2d' (2D fast path) or "
+          "'octomap' (OctoMap + projection).")
       .def_readwrite("resolution_m", &Config::resolution_m, "2D cell edge [m].")
       .def_readwrite("octomap_resolution_m", &Config::octomap_resolution_m, "OctoMap voxel edge [m].")
+      .def_readwrite("column_bin_height_m", &Config::column_bin_height_m,
+                     "Height of a voxel of a cell's column (columns backend) [m].")
       .def_readwrite("min_range_m", &Config::min_range_m, "Nearer points are dropped [m].")
       .def_readwrite("max_range_m", &Config::max_range_m, "Rays are cut here, no obstacle [m].")
       .def_readwrite("obstacle_min_z_m", &Config::obstacle_min_z_m,

@@ -163,6 +163,48 @@ OccupancyMapperConfig configOctomap(double res = 0.05) {
   return c;
 }
 
+OccupancyMapperConfig configColumns() {
+  OccupancyMapperConfig c = config2d();
+  c.backend = Backend::kColumns;
+  return c;
+}
+
+OccupancyMapperConfig configFor(Backend backend) {
+  switch (backend) {
+    case Backend::kOctomap: return configOctomap();
+    case Backend::kColumns: return configColumns();
+    default: return config2d();
+  }
+}
+
+//! Share of cells on which two grids agree among those both know, and how many cells only one
+//! of them knows (same resolution, origins on multiples of it).
+struct Agreement {
+  int both = 0, agree = 0, only_a = 0, only_b = 0, known_a = 0;
+  double share() const { return both > 0 ? double(agree) / both : 0.0; }
+};
+
+Agreement compareGrids(const OccupancyMapper& a, const OccupancyMapper& b) {
+  Agreement r;
+  const GridGeometry &ga = a.geometry(), &gb = b.geometry();
+  const int dx = int(std::lround((ga.origin_x_m - gb.origin_x_m) / ga.resolution_m));
+  const int dy = int(std::lround((ga.origin_y_m - gb.origin_y_m) / ga.resolution_m));
+  for (int cy = 0; cy < ga.height; ++cy) for (int cx = 0; cx < ga.width; ++cx) {
+    const int va = a.data()[ga.index(cx, cy)];
+    const int vb = gb.contains(cx + dx, cy + dy) ? b.data()[gb.index(cx + dx, cy + dy)] : -1;
+    r.known_a += va >= 0;
+    if (va >= 0 && vb >= 0) {
+      ++r.both;
+      r.agree += va == vb;
+    } else if (va >= 0) {
+      ++r.only_a;
+    } else if (vb >= 0) {
+      ++r.only_b;
+    }
+  }
+  return r;
+}
+
 // ---------------------------------------------------------------------------------------------
 // walkLine2D against a brute-force reference (exact segment-square intersection)
 // ---------------------------------------------------------------------------------------------
@@ -263,7 +305,7 @@ TEST(OccupancyMapperConfig, DefaultsAreValidAndBadFieldsAreNamed) {
 
 void expectRoomMapped(Backend backend) {
   const Room room;
-  OccupancyMapperConfig c = backend == Backend::kOctomap ? configOctomap() : config2d();
+  OccupancyMapperConfig c = configFor(backend);
   OccupancyMapper m(c);
   const auto T = pose(0.31, -0.17, 0.45, 0.3);
   const auto pts = scanRoom(room, T);
@@ -295,6 +337,7 @@ void expectRoomMapped(Backend backend) {
 
 TEST(OccupancyMapper, BoxRoomFromTheCentreGrid2D) { expectRoomMapped(Backend::kGrid2D); }
 TEST(OccupancyMapper, BoxRoomFromTheCentreOctomap) { expectRoomMapped(Backend::kOctomap); }
+TEST(OccupancyMapper, BoxRoomFromTheCentreColumns) { expectRoomMapped(Backend::kColumns); }
 
 TEST(OccupancyMapper, OctomapAndGrid2DAgreeOnABoxRoom) {
   // A room with a table-high box and a pillar, two poses. The backends differ by design only
@@ -418,9 +461,125 @@ TEST(OccupancyMapper, DefaultsAreThePapersProjectionAndLowBeamClearingIsAnOption
   EXPECT_EQ(valueAt(low, 3.0, 0.02), OccupancyMapper::kUnknown);
 }
 
+// ---------------------------------------------------------------------------------------------
+// The columns backend (the default): the paper's projected 3D map, checked against OctoMap
+// ---------------------------------------------------------------------------------------------
+
+//! A room with a bed lower than the sensor's rising beams (0.56 m, the sensor at 0.40 m), a
+//! table-high box and a pillar, scanned along a drive around the bed.
+struct BedScene {
+  Room room;
+  std::vector<Eigen::Isometry3d> poses;
+  BedScene() {
+    room.boxes.push_back({{0.5, -0.8, 0.0}, {2.5, 0.8, 0.56}});    // the bed
+    room.boxes.push_back({{-2.2, 1.0, 0.0}, {-1.6, 1.6, 0.75}});   // a cabinet
+    room.boxes.push_back({{-1.6, -1.2, 0.0}, {-1.4, -1.0, 2.5}});  // a pillar
+    for (int i = 0; i < 12; ++i) {
+      const double a = 2.0 * kPi * i / 12.0;
+      poses.push_back(pose(1.5 + 2.1 * std::cos(a) * 0.9, 0.0 + 1.4 * std::sin(a) * 0.9, 0.40, a));
+    }
+  }
+};
+
+//! Share of the bed's side cells (the ring of cells just inside its footprint) that are occupied.
+double bedSideOccupied(const OccupancyMapper& m, const Box& bed) {
+  const GridGeometry& g = m.geometry();
+  int side = 0, occupied = 0;
+  const int x0 = g.cellX(bed.min_m.x() + 0.01), x1 = g.cellX(bed.max_m.x() - 0.01);
+  const int y0 = g.cellY(bed.min_m.y() + 0.01), y1 = g.cellY(bed.max_m.y() - 0.01);
+  for (int cy = y0; cy <= y1; ++cy) for (int cx = x0; cx <= x1; ++cx) {
+    if (cx != x0 && cx != x1 && cy != y0 && cy != y1) continue;
+    ++side;
+    occupied += m.data()[g.index(cx, cy)] == OccupancyMapper::kOccupied;
+  }
+  return side > 0 ? double(occupied) / side : 0.0;
+}
+
+TEST(OccupancyMapper, ColumnsKeepALowObstacleThatBeamsPassAbove) {
+  // Over many scans the rising beams that pass above the bed miss its side cells far more often
+  // than the beams that hit the side hit them. In 3D (OctoMap, the columns) the misses fall in
+  // voxels above the bed and its side stays occupied; the 2D fast path counts them in the same
+  // cell and the side turns free, which opens the bed's top to view rays.
+  const BedScene scene;
+  OccupancyMapper columns(configColumns()), flat(config2d());
+  for (int lap = 0; lap < 3; ++lap) {
+    for (const auto& T : scene.poses) {
+      const auto pts = scanRoom(scene.room, T, 16, 900, 0.005, 11 + lap);
+      columns.insertScan(pts, T);
+      flat.insertScan(pts, T);
+    }
+  }
+  const Box& bed = scene.room.boxes[0];
+  const double share_columns = bedSideOccupied(columns, bed), share_flat = bedSideOccupied(flat, bed);
+  std::printf("[ bed side ] occupied: columns %.3f, grid2d %.3f\n", share_columns, share_flat);
+  EXPECT_GE(share_columns, 0.9);
+  EXPECT_LT(share_flat, share_columns);
+  // The top of the bed: the beams above it cleared its voxels over the band, none saw the
+  // mattress below them: free (as in OctoMap's projection), but walled in by its occupied side.
+  EXPECT_EQ(valueAt(columns, 1.5, 0.02), OccupancyMapper::kFree);
+  // The pillar and the cabinet are obstacles (their faces: the inside of a solid stays unknown);
+  // the floor between is free.
+  auto occupied_cells = [&](const Box& b) {
+    const GridGeometry& g = columns.geometry();
+    int n = 0;
+    for (int cy = g.cellY(b.min_m.y()) - 1; cy <= g.cellY(b.max_m.y()) + 1; ++cy)
+      for (int cx = g.cellX(b.min_m.x()) - 1; cx <= g.cellX(b.max_m.x()) + 1; ++cx)
+        n += columns.data()[g.index(cx, cy)] == OccupancyMapper::kOccupied;
+    return n;
+  };
+  EXPECT_GE(occupied_cells(scene.room.boxes[1]), 10);
+  EXPECT_GE(occupied_cells(scene.room.boxes[2]), 3);
+  EXPECT_EQ(valueAt(columns, -0.5, -1.5), OccupancyMapper::kFree);
+}
+
+TEST(OccupancyMapper, ColumnsMatchOctomapsProjectionOverManyScans) {
+  // The same voxels (5 cm, band bottom on a multiple of 5 cm), the same sensor model and one
+  // update per voxel per scan: the columns must give OctoMap's projected grid up to the rays
+  // that graze voxel corners (floating point). Measured: see the printout; required >= 99% of
+  // the cells both know, and the known sets within 1% of each other.
+  const BedScene scene;
+  OccupancyMapper columns(configColumns()), oct(configOctomap(0.05));
+  for (std::size_t i = 0; i < scene.poses.size(); i += 2) {
+    const auto& T = scene.poses[i];
+    const auto pts = scanRoom(scene.room, T, 16, 600, 0.005, 3 + unsigned(i));
+    columns.insertScan(pts, T);
+    oct.insertScan(pts, T);
+  }
+  const Agreement r = compareGrids(columns, oct);
+  std::printf("[ columns vs octomap ] both known %d, agree %.4f, only columns %d, only octomap %d\n",
+              r.both, r.share(), r.only_a, r.only_b);
+  EXPECT_GT(r.both, 5000);
+  EXPECT_GE(r.share(), 0.99);
+  EXPECT_LT(r.only_a + r.only_b, 0.01 * r.known_a);
+  EXPECT_NEAR(bedSideOccupied(columns, scene.room.boxes[0]),
+              bedSideOccupied(oct, scene.room.boxes[0]), 0.05);
+}
+
+TEST(OccupancyMapper, ColumnsAreTheDefaultAndFollowTheBand) {
+  EXPECT_EQ(OccupancyMapperConfig().backend, Backend::kColumns);
+  EXPECT_EQ(segue::parseOccupancyBackend("columns"), Backend::kColumns);
+  EXPECT_EQ(segue::toString(Backend::kColumns), "columns");
+  OccupancyMapperConfig bad = configColumns();
+  bad.column_bin_height_m = 0.0;
+  EXPECT_THROW(OccupancyMapper{bad}, std::invalid_argument);
+  // A point below the band clears on its way only where the ray is in the band; a point above
+  // it (clear_rays_above_band) clears up to the band's top; a point in the band is an obstacle.
+  OccupancyMapper m(configColumns());
+  const auto T = pose(0.0, 0.0, 0.5, 0.0);
+  const std::vector<Eigen::Vector3f> pts{
+      {2.02f, 0.02f, 0.5f}, {0.02f, 2.02f, -0.48f}, {-2.02f, 0.02f, 2.0f}};
+  m.insertScan(pts, T);
+  EXPECT_EQ(valueAt(m, 2.02, 0.02), OccupancyMapper::kOccupied);
+  EXPECT_EQ(valueAt(m, 1.0, 0.01), OccupancyMapper::kFree);
+  EXPECT_EQ(valueAt(m, 0.01, 1.0), OccupancyMapper::kFree);     // the floor ray, at z 0.26
+  EXPECT_EQ(valueAt(m, 0.02, 2.02), OccupancyMapper::kUnknown);  // its end: below the band
+  EXPECT_EQ(valueAt(m, -1.2, 0.01), OccupancyMapper::kFree);    // the ceiling ray, in the band
+  EXPECT_EQ(valueAt(m, -1.4, 0.01), OccupancyMapper::kUnknown);  // above it
+}
+
 TEST(OccupancyMapper, MaxRangeCutsRaysWithoutAnObstacle) {
-  for (Backend backend : {Backend::kGrid2D, Backend::kOctomap}) {
-    OccupancyMapperConfig c = backend == Backend::kOctomap ? configOctomap() : config2d();
+  for (Backend backend : {Backend::kColumns, Backend::kGrid2D, Backend::kOctomap}) {
+    OccupancyMapperConfig c = configFor(backend);
     c.max_range_m = 4.0;
     OccupancyMapper m(c);
     const std::vector<Eigen::Vector3f> pts{{7.0f, 0.02f, 0.0f}, {0.02f, 3.01f, 0.0f}};
@@ -514,8 +673,8 @@ TEST(OccupancyMapper, BadTransformAndStrideAreErrorsAndLeaveTheMap) {
 // ---------------------------------------------------------------------------------------------
 
 TEST(OccupancyMapper, GrowthKeepsEarlierCells) {
-  for (Backend backend : {Backend::kGrid2D, Backend::kOctomap}) {
-    OccupancyMapperConfig c = backend == Backend::kOctomap ? configOctomap() : config2d();
+  for (Backend backend : {Backend::kColumns, Backend::kGrid2D, Backend::kOctomap}) {
+    OccupancyMapperConfig c = configFor(backend);
     OccupancyMapper m(c);
     const Room room;
     const auto T = pose(0.31, -0.17, 0.45, 0.3);
@@ -544,8 +703,8 @@ TEST(OccupancyMapper, GrowthKeepsEarlierCells) {
 }
 
 TEST(OccupancyMapper, ObstaclesThatLeaveAreClearedAndRepeatedHitsClamp) {
-  for (Backend backend : {Backend::kGrid2D, Backend::kOctomap}) {
-    OccupancyMapperConfig c = backend == Backend::kOctomap ? configOctomap() : config2d();
+  for (Backend backend : {Backend::kColumns, Backend::kGrid2D, Backend::kOctomap}) {
+    OccupancyMapperConfig c = configFor(backend);
     OccupancyMapper m(c);
     const auto T = pose(0.0, 0.0, 0.5, 0.0);
     // A person at 2 m for 30 scans (clamped at 0.97), then gone (the wall at 4 m is seen): with

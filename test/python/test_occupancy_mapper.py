@@ -47,7 +47,7 @@ def test_config_defaults_come_from_the_cpp_struct_and_bad_fields_are_named():
     native = core._core.OccupancyMapperConfig()
     for f in dataclasses.fields(cfg):
         assert getattr(cfg, f.name) == getattr(native, f.name), f.name
-    assert cfg.backend == "grid2d" and cfg.resolution_m == 0.05
+    assert cfg.backend == "columns" and cfg.resolution_m == 0.05
     with pytest.raises(ConfigError, match="max_range_m"):
         core.OccupancyMapperConfig(max_range_m=-1.0)
     with pytest.raises(ConfigError, match="backend"):
@@ -64,7 +64,7 @@ def test_config_defaults_come_from_the_cpp_struct_and_bad_fields_are_named():
         cfg.max_range_m = 3.0
 
 
-@pytest.mark.parametrize("backend", ["grid2d", "octomap"])
+@pytest.mark.parametrize("backend", ["columns", "grid2d", "octomap"])
 def test_box_room_walls_occupied_interior_free_outside_unknown(backend):
     mapper = core.OccupancyMapper(core.OccupancyMapperConfig(backend=backend, grow_margin_m=1.0))
     assert mapper.grid().data.shape == (0, 0)
@@ -93,8 +93,9 @@ def test_box_room_walls_occupied_interior_free_outside_unknown(backend):
     assert np.mean([value_at(grid, 3.01, y) == 100 for y in wall_y]) > 0.95
 
 
-def test_points_outside_the_band_and_beyond_max_range():
-    mapper = core.OccupancyMapper(core.OccupancyMapperConfig(max_range_m=4.0))
+@pytest.mark.parametrize("backend", ["columns", "grid2d"])
+def test_points_outside_the_band_and_beyond_max_range(backend):
+    mapper = core.OccupancyMapper(core.OccupancyMapperConfig(backend=backend, max_range_m=4.0))
     T = sensor_pose(0.0, 0.0, 0.0, z=0.5)
     pts = np.array(
         [[2.02, 0.02, 0.5], [0.02, 2.02, -0.48], [-2.02, 0.02, 2.0], [0.02, -7.0, 0.0]],
@@ -105,12 +106,15 @@ def test_points_outside_the_band_and_beyond_max_range():
     assert counts == (1, 1, 1, 1)
     grid = mapper.grid()
     assert value_at(grid, 2.02, 0.02) == 100  # obstacle in the band
-    assert value_at(grid, 0.02, 2.02) == 0  # floor point: free, not an obstacle
+    # floor point: not an obstacle; the 2D path clears its cell, the columns (as OctoMap's
+    # projection) know only the voxels in the band that the ray crossed, not the floor below it
+    assert value_at(grid, 0.02, 2.02) == (0 if backend == "grid2d" else -1)
+    assert value_at(grid, 0.02, 1.0) == 0
     # above the band: the ray clears up to where it leaves the band (z 1.8 at x -1.3 m), the
     # paper's projection (the default)
     assert value_at(grid, -1.0, 0.02) == 0 and value_at(grid, -1.6, 0.02) == -1
     assert value_at(grid, 0.02, -3.8) == 0 and value_at(grid, 0.02, -4.2) == -1  # cut at 4 m
-    off = core.OccupancyMapper(core.OccupancyMapperConfig(max_range_m=4.0,
+    off = core.OccupancyMapper(core.OccupancyMapperConfig(backend=backend, max_range_m=4.0,
                                                           clear_rays_above_band=False))
     off.insert_scan(pts, T)
     assert value_at(off.grid(), -1.0, 0.02) == -1  # the option: ignored
@@ -194,7 +198,7 @@ def test_save_octomap(tmp_path):
     assert data.startswith(b"# Octomap OcTree binary file") and len(data) > 1000
     flat = core.OccupancyMapper()
     assert not flat.has_octomap and flat.occupied_voxels().shape == (0, 4)
-    with pytest.raises(RuntimeError, match="grid2d"):
+    with pytest.raises(RuntimeError, match="columns"):
         flat.save_octomap(tmp_path / "none.bt")
 
 
@@ -213,19 +217,21 @@ def test_ros_yaml_mapping_values_are_the_core_defaults():
         assert values[key] == getattr(cfg, key), key
 
 
-def test_clear_max_z_leaves_cells_under_rising_beams_unknown():
+@pytest.mark.parametrize("backend", ["columns", "grid2d"])
+def test_clear_max_z_leaves_cells_under_rising_beams_unknown(backend):
     """A beam rising from 0.4 m to a wall point at 1.0 m height clears only its first part with
     clear_max_z_m = 0.45 (it crosses 0.45 m at 1/12 of the way); a beam to the floor clears all."""
     pts = np.array([[6.02, 0.02, 0.6], [0.02, 3.02, -0.4]], dtype=np.float32)  # sensor frame
     T = sensor_pose(0.0, 0.0, 0.0, z=0.4)
-    full = core.OccupancyMapper(core.OccupancyMapperConfig())
-    low = core.OccupancyMapper(core.OccupancyMapperConfig(clear_max_z_m=0.45))
+    full = core.OccupancyMapper(core.OccupancyMapperConfig(backend=backend))
+    low = core.OccupancyMapper(core.OccupancyMapperConfig(backend=backend, clear_max_z_m=0.45))
     for m in (full, low):
         m.insert_scan(pts, T)
     a, b = full.grid(), low.grid()
     for g in (a, b):
         assert value_at(g, 6.02, 0.02) == 100  # the hit counts either way
-        assert value_at(g, 0.02, 1.5) == 0 and value_at(g, 0.02, 3.02) == 0  # floor beam
+        assert value_at(g, 0.02, 1.5) == 0  # floor beam (its end: see the band test above)
+        assert value_at(g, 0.02, 3.02) == (0 if backend == "grid2d" else -1)
         assert value_at(g, 0.3, 0.02) == 0  # the low start of the rising beam
     assert value_at(a, 3.0, 0.02) == 0 and value_at(a, 5.9, 0.02) == 0
     assert value_at(b, 0.6, 0.02) == -1 and value_at(b, 3.0, 0.02) == -1  # passed above: unknown

@@ -1,9 +1,15 @@
 // LiDAR points -> 2D occupancy grid that grows as the robot explores (ROS-free).
 //
-// Points come in the sensor frame with the sensor's pose T_map_sensor. Two backends fill the grid:
-//  * kGrid2D (default, the fast path): every ray is projected onto the grid and walked in 2D with
+// Points come in the sensor frame with the sensor's pose T_map_sensor. Three backends fill the grid:
+//  * kColumns (default, the paper's grid): a 3D LiDAR map projected onto the ground plane. Each
+//    cell holds a column of voxels over the height band [obstacle_min_z_m, obstacle_max_z_m]
+//    (column_bin_height_m each, OctoMap's sensor model), every ray is walked through them in 3D,
+//    and a cell is occupied when a voxel of its column is, free when one is known and none is
+//    occupied (the projection of octomap_server), without an octree.
+//  * kGrid2D (the 2D fast path): every ray is projected onto the grid and walked in 2D with
 //    log-odds hit/miss updates and clamping; obstacles are the endpoints inside the height band
-//    [obstacle_min_z_m, obstacle_max_z_m] (map frame).
+//    (map frame). A beam passing above a low obstacle clears the obstacle's cells here, so over
+//    many scans the misses outvote the hits on the side of a bed, a sofa or a table top.
 //  * kOctomap: the points go into an OctoMap (3D ray casting, max range), and the grid is the
 //    projection of the voxels whose centres lie in the same height band; the OctoMap can be saved
 //    as a .bt file.
@@ -28,14 +34,17 @@ namespace segue {
 
 //! Parameters of the occupancy mapper. Fields carry their units; heights are map-frame z.
 struct OccupancyMapperConfig {
-  enum class Backend { kGrid2D, kOctomap };
+  enum class Backend { kColumns, kGrid2D, kOctomap };
 
-  //! Which backend builds the grid: the 2D fast path or OctoMap with projection.
-  Backend backend = Backend::kGrid2D;
+  //! Which backend builds the grid: voxel columns (the paper's projected 3D map), the 2D fast
+  //! path, or OctoMap with projection.
+  Backend backend = Backend::kColumns;
   //! Edge of a 2D grid cell [m].
   double resolution_m = 0.05;
   //! Edge of an OctoMap leaf voxel [m] (octomap backend only).
   double octomap_resolution_m = 0.05;
+  //! Height of one voxel of a cell's column [m] (columns backend only): OctoMap's leaf edge.
+  double column_bin_height_m = 0.05;
   //! Points nearer the sensor origin than this are dropped (counted) [m].
   double min_range_m = 0.0;
   //! Rays longer than this are cut here: free space up to the cut, no obstacle [m]. The
@@ -87,7 +96,8 @@ struct OccupancyMapperConfig {
 //! clear_max_z_m of the low-beam clearing option: 5 cm above the simulated VLP-16 (0.40 m).
 constexpr double kLowBeamClearMaxZ_m = 0.45;
 
-//! "grid2d" | "octomap" <-> Backend; parseBackend throws std::invalid_argument listing both.
+//! "columns" | "grid2d" | "octomap" <-> Backend; parseOccupancyBackend throws
+//! std::invalid_argument listing them.
 OccupancyMapperConfig::Backend parseOccupancyBackend(const std::string& name);
 std::string toString(OccupancyMapperConfig::Backend backend);
 

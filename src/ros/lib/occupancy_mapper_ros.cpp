@@ -109,6 +109,7 @@ std::pair<OccupancyMapperRosParams, OccupancyMapperConfig> OccupancyMapperRos::l
   c.backend = parseOccupancyBackend(backend);
   r.get("resolution_m", c.resolution_m);
   r.get("octomap_resolution_m", c.octomap_resolution_m);
+  r.get("column_bin_height_m", c.column_bin_height_m);
   r.get("min_range_m", c.min_range_m);
   r.get("max_range_m", c.max_range_m);
   r.get("obstacle_min_z_m", c.obstacle_min_z_m);

@@ -1,0 +1,281 @@
+// The columns backend of the occupancy mapper: the paper's grid, a 3D LiDAR map projected onto
+// the ground plane, without an octree.
+//
+// Every grid cell holds a column of voxels over the obstacle band [obstacle_min_z_m,
+// obstacle_max_z_m], column_bin_height_m high each (at most 64), with OctoMap's sensor model:
+// log-odds per voxel, one update per voxel per scan (a hit wins over misses), clamped. What a
+// scan did to a column is a pair of 64-bit masks, so the many rays that cross a cell near the
+// sensor cost a mask test each. A ray is walked in 3D
+// through these voxels: in each 2D cell that it crosses (Amanatides & Woo, as walkLine2D), the
+// voxels between its heights at the cell's entry and exit are missed; its endpoint's voxel is hit.
+// A cell of the output grid is occupied when any voxel of its column is occupied, free when some
+// voxel is known and none is occupied, and unknown otherwise: the projection OctoMap-based
+// mappers make (octomap_server's projected map). A beam that passes above a low obstacle (the
+// top of a bed, a sofa, a table) therefore clears the voxels it passes and leaves the obstacle's
+// voxels below it occupied, where the 2D fast path would let its misses outvote the hits on the
+// obstacle's side.
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "occupancy_backend.hpp"
+
+namespace segue::occupancy_detail {
+
+namespace {
+
+class ColumnsBackend final : public Backend {
+ public:
+  explicit ColumnsBackend(const OccupancyMapperConfig& c)
+      : l_hit_(quantize(probToLogOdds(c.prob_hit))),
+        l_miss_(quantize(probToLogOdds(c.prob_miss))),
+        l_min_(quantize(probToLogOdds(c.clamp_min_prob))),
+        l_max_(quantize(probToLogOdds(c.clamp_max_prob))),
+        l_occupied_(quantize(probToLogOdds(c.occupied_prob))),
+        z_min_(c.obstacle_min_z_m),
+        bin_m_(c.column_bin_height_m),
+        bins_(std::max(1, static_cast<int>(std::ceil(
+                              (c.obstacle_max_z_m - c.obstacle_min_z_m) / c.column_bin_height_m -
+                              1e-9)))) {}
+
+  void onGrow(int old_w, int old_h, int new_w, int new_h, int dx, int dy) override {
+    // Each cell's column is `bins_` consecutive voxels: a row of cells is a row of voxels.
+    regrowLayer<std::int8_t>(logodds_, old_w * bins_, old_h, new_w * bins_, new_h, dx * bins_,
+                             dy, kUnknownVoxel);
+    regrowLayer<CellScan>(cell_scan_, old_w, old_h, new_w, new_h, dx, dy, CellScan{});
+  }
+
+  void insert(const PreparedScan& scan, GridStore& grid, OccupancyScanStats& stats) override {
+    if (scan_id_ == std::numeric_limits<std::uint32_t>::max()) {
+      for (CellScan& cs : cell_scan_) cs.scan = 0;  // the masks go stale; the counts stay
+      scan_id_ = 0;
+    }
+    ++scan_id_;
+    const std::uint32_t id = scan_id_;
+    const GridGeometry& g = grid.geometry;
+    const std::size_t w = static_cast<std::size_t>(g.width);
+    const std::size_t nb = static_cast<std::size_t>(bins_);
+    std::size_t changed = 0;
+    hit_cells_.clear();
+
+    // The cell's voxels of this scan so far (bit b: voxel b), reset at the first touch.
+    auto scan_of = [&](std::size_t cell) -> CellScan& {
+      CellScan& cs = cell_scan_[cell];
+      if (cs.scan != id) {
+        cs.scan = id;
+        cs.hit = cs.miss = 0u;
+      }
+      return cs;
+    };
+    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels and the
+    // output cell (occupied when any voxel of its column is, else free: a voxel is known now).
+    auto update = [&](std::size_t cell, CellScan& cs, int b, int l) {
+      std::int8_t& v = logodds_[cell * nb + static_cast<std::size_t>(b)];
+      const bool was = v != kUnknownVoxel && v >= l_occupied_;
+      const bool now = l >= l_occupied_;
+      v = static_cast<std::int8_t>(l);
+      if (was != now) cs.occupied = static_cast<std::uint8_t>(cs.occupied + (now ? 1 : -1));
+      grid.set(cell, cs.occupied > 0 ? OccupancyMapper::kOccupied : OccupancyMapper::kFree,
+               changed);
+    };
+    // Hits are marked first, so that the misses of this scan skip their voxels (a hit wins).
+    for (const Ray2D& r : scan.rays) {
+      if (r.kind != RayKind::kHit) continue;
+      const int b = bin(r.end_z_m);
+      if (b < 0) continue;  // on the band's edge, outside it after rounding
+      const std::size_t cell = g.index(g.cellX(r.end_x_m), g.cellY(r.end_y_m));
+      CellScan& cs = scan_of(cell);
+      if (cs.hit == 0) hit_cells_.push_back(cell);
+      cs.hit |= std::uint64_t{1} << b;
+    }
+
+    const double sx = g.toCellX(scan.origin_map_m.x());
+    const double sy = g.toCellY(scan.origin_map_m.y());
+    const double sz = scan.origin_map_m.z();
+    const int l_miss = l_miss_, l_min = l_min_;
+    // Misses the voxels of `mask` in a cell that this scan has not hit or missed yet.
+    auto miss_mask = [&](std::size_t cell, std::uint64_t mask) {
+      if (mask == 0) return;
+      CellScan& cs = scan_of(cell);
+      std::uint64_t fresh = mask & ~(cs.hit | cs.miss);
+      if (fresh == 0) return;  // every voxel already hit or missed in this scan
+      cs.miss |= fresh;
+      while (fresh != 0) {
+        const int b = __builtin_ctzll(fresh);
+        fresh &= fresh - 1;
+        const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
+        update(cell, cs, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
+      }
+    };
+
+    // Rays that leave the sensor in the same 2D direction (a firing column of a spinning LiDAR:
+    // its rings differ only in elevation) cross the same cells: they are walked once, as a group,
+    // and each cell gets the union of the voxels its members pass. A ray joins the group while
+    // its end lies within kGroupDeviationCells of the group's line (so no member is walked more
+    // than that far from its own line), in the same direction; points that do not come
+    // column by column only make smaller groups.
+    std::size_t i = 0;
+    const std::size_t n = scan.rays.size();
+    while (i < n) {
+      group_.clear();
+      double ux = 0.0, uy = 0.0;
+      for (; i < n && group_.size() < kMaxGroup; ++i) {
+        const Ray2D& r = scan.rays[i];
+        if (r.kind == RayKind::kIgnored || r.clear_to <= r.clear_from) continue;
+        const double vx = g.toCellX(r.end_x_m) - sx, vy = g.toCellY(r.end_y_m) - sy;
+        const double len = std::hypot(vx, vy);
+        if (group_.empty()) {
+          if (len < 1e-9) {  // straight up or down: its own cell only
+            const Member m = member(r, 1e-9, sz);
+            walkGroup(sx, sy, 1.0, 0.0, &m, 1, w, bins_, miss_mask);
+            continue;
+          }
+          ux = vx / len;
+          uy = vy / len;
+        } else if (vx * ux + vy * uy <= 0.0 || std::abs(vx * uy - vy * ux) > kGroupDeviationCells) {
+          break;  // another direction: this ray starts the next group
+        }
+        group_.push_back(member(r, len, sz));
+      }
+      if (group_.empty()) continue;
+      std::sort(group_.begin(), group_.end(),
+                [](const Member& a, const Member& b) { return a.len > b.len; });
+      walkGroup(sx, sy, ux, uy, group_.data(), group_.size(), w, bins_, miss_mask);
+    }
+
+    for (std::size_t cell : hit_cells_) {
+      CellScan& cs = cell_scan_[cell];
+      std::uint64_t hits = cs.hit;
+      while (hits != 0) {
+        const int b = __builtin_ctzll(hits);
+        hits &= hits - 1;
+        const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
+        update(cell, cs, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
+      }
+    }
+    stats.cells_changed += changed;
+  }
+
+ private:
+  //! Log-odds are kept in 1/32 steps in an int8 (the clamped range, logit(0.12) .. logit(0.97),
+  //! is -64 .. 111): a column of 34 voxels is one cache line. The steps round the sensor model's
+  //! hit and miss by at most 1.6 % (checked against OctoMap's floats in the tests).
+  static constexpr double kLogOddsStep = 1.0 / 32.0;
+  static constexpr std::int8_t kUnknownVoxel = std::numeric_limits<std::int8_t>::min();
+  static int quantize(float l) {
+    const long q = std::lround(static_cast<double>(l) / kLogOddsStep);
+    return static_cast<int>(std::clamp<long>(q, -127, 127));
+  }
+
+  //! The band's bin holding height z [m], or -1 outside the band.
+  int bin(double z) const {
+    const int b = static_cast<int>(std::floor((z - z_min_) / bin_m_));
+    return b >= 0 && b < bins_ ? b : -1;
+  }
+
+  //! A ray of a group: its 2D length [cells], height change over it [m], the fractions of it
+  //! that clear, and whether its end cell is left alone (cut at max range or the band's top).
+  struct Member {
+    double len;             //!< 2D length [cells]
+    double s_from, s_end;   //!< the part that clears, as distances along it [cells]
+    double bin0, bin_slope;  //!< height at the start and its change per cell, in voxels
+    bool exclude_end;
+  };
+  Member member(const Ray2D& r, double len, double sensor_z_m) const {
+    return Member{len,
+                  r.clear_from * len,
+                  std::min(r.clear_to, 1.0) * len,
+                  (sensor_z_m - z_min_) / bin_m_,
+                  (r.end_z_m - sensor_z_m) / bin_m_ / len,
+                  r.kind == RayKind::kClearBeforeEnd};
+  }
+  static constexpr std::size_t kMaxGroup = 64;
+  static constexpr double kGroupDeviationCells = 0.1;
+
+  //! Walks the cells along the unit direction (ux, uy) from (x0, y0) (continuous cell
+  //! coordinates) up to the longest member (members sorted by length, longest first), as
+  //! walkLine2D steps (Amanatides & Woo), and misses in each cell the voxels between each
+  //! member's heights where it enters and leaves the cell: a 3D ray walk through the columns.
+  template <typename MissMask>
+  static void walkGroup(double x0, double y0, double ux, double uy, const Member* members,
+                        std::size_t count, std::size_t width, int bins, MissMask&& miss_mask) {
+    const double len = members[0].len;
+    const double x1 = x0 + ux * len, y1 = y0 + uy * len;
+    int cx = static_cast<int>(std::floor(x0));
+    int cy = static_cast<int>(std::floor(y0));
+    const int ex = static_cast<int>(std::floor(x1));
+    const int ey = static_cast<int>(std::floor(y1));
+    const double dx = x1 - x0, dy = y1 - y0;
+    constexpr double kInf = std::numeric_limits<double>::infinity();
+    const int step_x = dx > 0.0 ? 1 : -1;
+    const int step_y = dy > 0.0 ? 1 : -1;
+    const double t_delta_x = dx != 0.0 ? std::abs(1.0 / dx) : kInf;
+    const double t_delta_y = dy != 0.0 ? std::abs(1.0 / dy) : kInf;
+    double t_max_x = dx > 0.0 ? (cx + 1 - x0) * t_delta_x : (dx < 0.0 ? (x0 - cx) * t_delta_x : kInf);
+    double t_max_y = dy > 0.0 ? (cy + 1 - y0) * t_delta_y : (dy < 0.0 ? (y0 - cy) * t_delta_y : kInf);
+    const int steps = std::abs(ex - cx) + std::abs(ey - cy);
+    std::size_t active = count;  // members[0 .. active) still reach past the current cell's entry
+    double s_in = 0.0;           // distance along the line where the current cell is entered
+    auto visit = [&](double s_out) {
+      while (active > 0 && members[active - 1].len <= s_in) --active;
+      std::uint64_t mask = 0;
+      const double top = bins - 1;
+      for (std::size_t k = 0; k < active; ++k) {  // branch-free: the members differ cell by cell
+        const Member& m = members[k];
+        const bool end_here = s_out >= m.len;
+        const double a = std::max(s_in, m.s_from);
+        const double b = std::min(s_out, m.s_end);
+        const double za = m.bin0 + a * m.bin_slope, zb = m.bin0 + b * m.bin_slope;
+        const double lo = std::min(za, zb), hi = std::max(za, zb);
+        const bool valid = (b >= a) & !(end_here & m.exclude_end) & (hi >= 0.0) & (lo < bins);
+        const int b0 = static_cast<int>(std::min(std::max(lo, 0.0), top));
+        const int b1 = static_cast<int>(std::min(std::max(hi, 0.0), top));
+        const std::uint64_t range = (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0);
+        mask |= valid ? range : 0u;
+      }
+      miss_mask(static_cast<std::size_t>(cy) * width + static_cast<std::size_t>(cx), mask);
+    };
+    for (int i = 0; i < steps; ++i) {
+      // Same stepping as walkLine2D: once one axis has arrived only the other moves.
+      const bool along_x = cy == ey || (cx != ex && t_max_x <= t_max_y);
+      const double s_out = std::min(along_x ? t_max_x : t_max_y, 1.0) * len;
+      visit(s_out);
+      s_in = s_out;
+      if (along_x) {
+        cx += step_x;
+        t_max_x += t_delta_x;
+      } else {
+        cy += step_y;
+        t_max_y += t_delta_y;
+      }
+    }
+    visit(len);  // the end cell (of the longest member; members that end in it leave it alone
+                 // when they exclude their end)
+  }
+
+  int l_hit_, l_miss_, l_min_, l_max_, l_occupied_;
+  double z_min_, bin_m_;
+  int bins_;
+  //! What one scan did to a cell's column: the voxels it hit and missed (bit b: voxel b).
+  struct CellScan {
+    std::uint32_t scan = 0;     //!< the scan these masks belong to (older: empty)
+    std::uint8_t occupied = 0;  //!< occupied voxels of the cell's column (any scan)
+    std::uint64_t hit = 0;
+    std::uint64_t miss = 0;
+  };
+  std::vector<std::int8_t> logodds_;  //!< per voxel, cell-major (a column is contiguous)
+  std::vector<CellScan> cell_scan_;
+  std::vector<std::size_t> hit_cells_;
+  std::vector<Member> group_;
+  std::uint32_t scan_id_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Backend> makeColumnsBackend(const OccupancyMapperConfig& config) {
+  return std::make_unique<ColumnsBackend>(config);
+}
+
+}  // namespace segue::occupancy_detail
