@@ -25,6 +25,12 @@ if(SEGUE_SANITIZE)
   # the sanitizers' instrumentation makes GCC 12 see false "maybe uninitialized" paths in
   # boost::signals2 (message_filters) and boost::optional; the sanitizers check the real thing
   list(APPEND SEGUE_WARNINGS -Wno-maybe-uninitialized)
+  # Eigen 3.4 turns EIGEN_MALLOC_ALREADY_ALIGNED off under __SANITIZE_ADDRESS__ (Memory.h), so
+  # without this our instrumented code's Eigen::aligned_allocator frees with handmade_aligned_free
+  # (the real pointer read 8 bytes before the block) what Debian's uninstrumented libpcl allocated
+  # with plain malloc: the heap-buffer-overflow READ in ~pcl::PointCloud of issue 13. ASan's malloc
+  # is 16-byte aligned on x86-64 as glibc's is (test/cpp_ros/test_pcl_allocator.cpp checks both).
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
 
 # pybind11 under catkin: the Python3 targets must exist before pybind11 looks for Python.

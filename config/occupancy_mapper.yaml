@@ -7,6 +7,8 @@
 # --- ROS shell -------------------------------------------------------------------------------
 map_frame: map              # frame of the grid and the OctoMap
 body_frame: base_link       # frame of the body box ("" = the cloud's own frame)
+ground_frame: base_footprint  # its z in map_frame is z 0 of the obstacle band and clear_max_z_m
+                            # below (immune to a 3D SLAM's z drift); "" = absolute map z
 crop_body: true             # drop points inside the robot's body box
 body_min_m: [-0.35, -0.30, -0.10]   # body box corner [m, body_frame] (Jackal: 0.51 x 0.43 m)
 body_max_m: [0.35, 0.30, 0.60]      # includes the sensor mast

@@ -54,8 +54,8 @@
   <arg if="$(eval mapping not in ('segue', 'external'))" name="mapping_must_be_segue_or_external"
        value="$(eval arg('mapping_must_be_segue_or_external_not_' + mapping))"/>
   <!-- tf frames (REP-105): the map, odometry and robot frames; ground_frame's z is a point's
-       height for the semantic mapper's height band ("" = map z; base_footprint on a robot with
-       a 3D SLAM) -->
+       height for the semantic mapper's height band and the occupancy mapper's obstacle band
+       ("" = map z; base_footprint on a robot with a 3D SLAM) -->
   <arg name="map_frame" default="map"/>
   <arg name="odom_frame" default="odom"/>
   <arg name="base_frame" default="base_link"/>
@@ -71,6 +71,7 @@
     <param name="clear_max_z_m" value="$(arg clear_max_z_m)" if="$(eval arg('clear_max_z_m') != '')"/>
     <param name="map_frame" value="$(arg map_frame)"/>
     <param name="body_frame" value="$(arg base_frame)"/>
+    <param name="ground_frame" value="$(arg ground_frame)"/>
     <remap from="points" to="$(arg lidar_topic)"/>
     <remap if="$(eval mapping == 'external')" from="map" to="$(arg occupancy_topic)"/>
     <remap if="$(eval mapping == 'external')" from="map_updates"

@@ -75,7 +75,8 @@ class OccupancyMapUpdates(unittest.TestCase):
                          lambda m: events.append((time.monotonic(), "update", m)), queue_size=50)
         tfb = tf2_ros.StaticTransformBroadcaster()
         tfb.sendTransform([transform("map", "base_link", ROBOT_XY[0], ROBOT_XY[1], 0.0),
-                           transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z)])
+                           transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z),
+                           transform("base_link", "base_footprint", 0.0, 0.0, 0.0)])
         pub = rospy.Publisher("velodyne_points", point_cloud2.PointCloud2, queue_size=2)
         room = room_points()
         rospy.sleep(1.0)

@@ -98,7 +98,8 @@ class OccupancyMapperFaults(unittest.TestCase):
         cls.cloud_pub = rospy.Publisher("velodyne_points", PointCloud2, queue_size=10)
         cls.tf_pub = tf2_ros.TransformBroadcaster()
         cls.static = tf2_ros.StaticTransformBroadcaster()
-        cls.static.sendTransform(cls.transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z, 0.0))
+        cls.static.sendTransform([cls.transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z, 0.0),
+                                  cls.transform("base_link", "base_footprint", 0.0, 0.0, 0.0, 0.0)])
         cls.clouds = {room: room_points(room) for room in (ROOM_A, ROOM_B, ROOM_C)}
         cls.grids = {"map": [], "map_node": []}
         cls.subs = [rospy.Subscriber(topic, OccupancyGrid, cls.grids[topic].append)

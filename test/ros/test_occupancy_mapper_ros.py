@@ -67,6 +67,7 @@ class OccupancyMapperWiring(unittest.TestCase):
             [
                 cls.transform("map", "base_link", ROBOT_XY[0], ROBOT_XY[1], 0.0),
                 cls.transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z),
+                cls.transform("base_link", "base_footprint", 0.0, 0.0, 0.0),  # ground_frame
             ]
         )
 

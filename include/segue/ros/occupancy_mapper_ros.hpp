@@ -19,6 +19,11 @@ namespace segue {
 struct OccupancyMapperRosParams {
   std::string map_frame = "map";         //!< frame of the grid and of the OctoMap
   std::string body_frame = "base_link";  //!< frame of the body box; "" = the cloud's own frame
+  //! Frame whose origin is height 0 of the obstacle band (obstacle_min_z_m, obstacle_max_z_m,
+  //! clear_max_z_m): the robot's footprint on the floor, looked up in map_frame at each cloud's
+  //! stamp, so that a 3D SLAM's z drift does not move the band. Only its z counts (the band stays
+  //! level in map_frame). "" = absolute map_frame z.
+  std::string ground_frame = "base_footprint";
   bool crop_body = true;                 //!< drop points inside the body box (PCL CropBox)
   std::array<double, 3> body_min_m{{-0.35, -0.30, -0.10}};  //!< body box corner [m, body_frame]
   std::array<double, 3> body_max_m{{0.35, 0.30, 0.60}};     //!< body box corner [m, body_frame]
@@ -37,7 +42,8 @@ struct OccupancyMapperRosParams {
 };
 
 //! Subscribes to `points` (sensor_msgs/PointCloud2), filters it with PCL (NaN, body crop, voxel
-//! grid), looks up T_map_sensor in tf2 (clouds wait in a tf2 MessageFilter, drops are counted),
+//! grid), looks up T_map_sensor in tf2 (clouds wait in a tf2 MessageFilter, drops are counted)
+//! and the z of ground_frame in map_frame (the height 0 of the obstacle band),
 //! feeds the core OccupancyMapper, and publishes `map` (nav_msgs/OccupancyGrid, latched: at most
 //! every map_full_period_s, and at once when the grid grows) and `map_updates`
 //! (map_msgs/OccupancyGridUpdate, the window of the cells changed since the last message, at most

@@ -91,6 +91,7 @@ std::pair<OccupancyMapperRosParams, OccupancyMapperConfig> OccupancyMapperRos::l
   // Shell
   r.get("map_frame", p.map_frame);
   r.get("body_frame", p.body_frame);
+  r.get("ground_frame", p.ground_frame);
   r.get("crop_body", p.crop_body);
   r.get("body_min_m", p.body_min_m);
   r.get("body_max_m", p.body_max_m);
@@ -182,11 +183,11 @@ struct OccupancyMapperRos::Impl {
       if (!rateDue(now)) return;
       if (mapper.revision() != published_revision || (full_owed && fullDue(now))) publishMap(last_stamp);
     });
-    ROS_INFO("occupancy_mapper: backend %s, %.3f m cells, band [%.2f, %.2f] m, max range %.1f m; "
+    ROS_INFO("occupancy_mapper: backend %s, %.3f m cells, band [%.2f, %.2f] m above %s, max range %.1f m; "
              "clouds on %s -> grid on %s (frame %s)",
              toString(c.backend).c_str(), c.resolution_m, c.obstacle_min_z_m, c.obstacle_max_z_m,
-             c.max_range_m, cloud_sub.getTopic().c_str(), map_pub.getTopic().c_str(),
-             params.map_frame.c_str());
+             params.ground_frame.empty() ? "map z 0" : params.ground_frame.c_str(), c.max_range_m,
+             cloud_sub.getTopic().c_str(), map_pub.getTopic().c_str(), params.map_frame.c_str());
   }
 
   //! Time running backwards, in either of its two forms, resets the tf buffer and the queue of
@@ -306,11 +307,34 @@ struct OccupancyMapperRos::Impl {
       return;
     }
 
+    // Heights from the ground frame: the scan goes in with map x and y and z measured from the
+    // ground frame's origin, so the core's band (map z in the core) is the height above the
+    // robot's footprint, whatever z the SLAM gives the robot.
+    double ground_z_m = 0.0;
+    if (!params.ground_frame.empty() && params.ground_frame != params.map_frame) {
+      try {
+        ground_z_m = tf_buffer.lookupTransform(params.map_frame, params.ground_frame, msg->header.stamp,
+                                               ros::Duration(0.05)).transform.translation.z;
+      } catch (const tf2::TransformException& e) {
+        ++dropped_tf;
+        ++dropped_ground;
+        ROS_WARN_THROTTLE(5.0,
+                          "occupancy_mapper: cloud dropped: no transform %s <- %s (ground_frame, the height 0 "
+                          "of the obstacle band) at %.3f: %s; %zu cloud(s) dropped for it so far (ground_frame "
+                          "\"\" bands by map z)",
+                          params.map_frame.c_str(), params.ground_frame.c_str(), msg->header.stamp.toSec(),
+                          e.what(), dropped_ground);
+        return;
+      }
+    }
+    Eigen::Isometry3d T_band_sensor = T_map_sensor;  // map x, y; z above the ground frame
+    T_band_sensor.translation().z() -= ground_z_m;
+
     static_assert(sizeof(pcl::PointXYZ) % sizeof(float) == 0, "PointXYZ is floats");
     try {
       const OccupancyScanStats s = mapper.insertScan(
           cloud.empty() ? nullptr : cloud.points.front().data, cloud.size(),
-          sizeof(pcl::PointXYZ) / sizeof(float), T_map_sensor);
+          sizeof(pcl::PointXYZ) / sizeof(float), T_band_sensor);
       ROS_DEBUG("occupancy_mapper: %zu points -> %zu rays, %zu cells changed in %.1f ms", n_in,
                 s.points_used, s.cells_changed, 1e3 * s.seconds);
     } catch (const std::exception& e) {
@@ -332,9 +356,9 @@ struct OccupancyMapperRos::Impl {
     }
     const OccupancyScanStats& t = mapper.totals();
     ROS_INFO_THROTTLE(30.0,
-                      "occupancy_mapper: %zu clouds used of %zu; dropped: %zu tf, %zu bad, %zu rejected; "
-                      "points dropped: %zu NaN/Inf, %zu body, %zu near; grid %dx%d",
-                      clouds_used, clouds_in, dropped_tf, dropped_bad, dropped_rejected,
+                      "occupancy_mapper: %zu clouds used of %zu; dropped: %zu tf (%zu of them ground_frame), "
+                      "%zu bad, %zu rejected; points dropped: %zu NaN/Inf, %zu body, %zu near; grid %dx%d",
+                      clouds_used, clouds_in, dropped_tf, dropped_ground, dropped_bad, dropped_rejected,
                       dropped_nonfinite + t.dropped_nonfinite, dropped_body, t.dropped_min_range,
                       mapper.geometry().width, mapper.geometry().height);
   }
@@ -499,6 +523,7 @@ struct OccupancyMapperRos::Impl {
   std::size_t maps_full = 0, maps_updates = 0;
   std::size_t clouds_in = 0, clouds_used = 0, dropped_tf = 0, dropped_bad = 0, dropped_rejected = 0;
   std::size_t dropped_nonfinite = 0, dropped_body = 0;
+  std::size_t dropped_ground = 0;  //!< clouds without map_frame <- ground_frame (also in dropped_tf)
 };
 
 OccupancyMapperRos::OccupancyMapperRos(const ros::NodeHandle& nh, const ros::NodeHandle& pnh) {
