@@ -3,8 +3,9 @@
 #   - the core's gtests (segue_core_gtest) and the ROS shells' gtests (segue_ros_gtest, which fuzz
 #     PointCloud2 layouts through the checks and pcl::fromROSMsg), leak checking on;
 #   - the ROS shells themselves: the standalone occupancy_mapper_node and pose_scorer_node under
-#     the faults rostest (malformed clouds, a clock that jumps back). A nodelet manager is not
-#     sanitized, so it cannot load sanitized plugins: the standalone nodes carry the same classes.
+#     the faults rostest (malformed clouds, a clock that jumps back) and occupancy_mapper_node
+#     under the ground-frame rostest. A nodelet manager is not sanitized, so it cannot load
+#     sanitized plugins: the standalone nodes carry the same classes.
 # Any sanitizer report aborts the process and fails this script.
 #   usage: scripts/run_sanitizers.sh [WORKSPACE] [RESULTS_DIR]
 set -uo pipefail
@@ -44,32 +45,37 @@ for t in segue_core_gtest segue_ros_gtest; do
   fi
 done
 
-# The ROS shells under the faults rostest: opt-in (SEGUE_SANITIZE_ROSTEST=1) for now. Under ASan the
-# sanitized occupancy_mapper_node reports a heap-buffer-overflow READ in ~pcl::PointCloud inside
-# cloudCallback (after the crop/voxel filters of Debian's uninstrumented PCL); the same rostest
-# passes in the normal build. Not yet explained (an Eigen alignment mismatch with libpcl is the
-# suspect), so it is not claimed clean: see the README's known limitations.
-if [ "${SEGUE_SANITIZE_ROSTEST:-0}" = 1 ]; then
-  # The ROS shells. ROS' own libraries keep singletons to exit: no leak checking for the nodes.
-  echo "sanitizers: occupancy_mapper_faults.test with the sanitized standalone nodes"
+# The ROS shells under rostest, with the sanitized standalone nodes: the faults rostest and the
+# ground-frame one (SEGUE_SANITIZE_ROSTEST=0 skips them). The heap-buffer-overflow READ in
+# ~pcl::PointCloud once reported here was our sanitized TU's Eigen freeing libpcl's buffers the
+# handmade-aligned way (EIGEN_MALLOC_ALREADY_ALIGNED is off under __SANITIZE_ADDRESS__), fixed in
+# CMakeLists.txt; test/cpp_ros/test_pcl_allocator.cpp keeps it fixed.
+if [ "${SEGUE_SANITIZE_ROSTEST:-1}" != 0 ]; then
+  # ROS' own libraries keep singletons to exit: no leak checking for the nodes.
   export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
   export ROS_TEST_RESULTS_DIR=$ws/rostest_results
-  if ! rostest --text segue occupancy_mapper_faults.test nodelets:=false > "$ws/rostest.log" 2>&1; then
-    tail -n 80 "$ws/rostest.log"
-    failures+=("occupancy_mapper_faults.test under ASan/UBSan")
-  fi
-  if grep -qE 'ERROR: AddressSanitizer|runtime error:' "$ws/rostest.log" "${ROS_HOME:-$HOME/.ros}"/log/latest/*.log 2>/dev/null; then
-    grep -hE -A5 'ERROR: AddressSanitizer|runtime error:' "$ws/rostest.log" | head -n 40
-    failures+=("sanitizer report in the nodes")
-  fi
-  grep -E '^SUMMARY|RESULT|Ran [0-9]+ test' "$ws/rostest.log" || true
+  for spec in "occupancy_mapper_faults.test nodelets:=false" "occupancy_mapper_ground.test"; do
+    name=${spec%%.test*}
+    log=$ws/rostest_$name.log
+    echo "sanitizers: $spec with the sanitized standalone nodes"
+    # shellcheck disable=SC2086  # the spec is the file and its arguments
+    if ! rostest --text segue $spec > "$log" 2>&1; then
+      tail -n 80 "$log"
+      failures+=("$name.test under ASan/UBSan")
+    fi
+    if grep -qE 'ERROR: AddressSanitizer|runtime error:' "$log" "${ROS_HOME:-$HOME/.ros}"/log/latest/*.log 2>/dev/null; then
+      grep -hE -A12 'ERROR: AddressSanitizer|runtime error:' "$log" | head -n 40
+      failures+=("sanitizer report in the nodes of $name.test")
+    fi
+    grep -E '^Ran [0-9]+ test|^OK|^FAILED' "$log" | head -n 2 || true
+  done
   find "$ROS_TEST_RESULTS_DIR" -name '*.xml' -exec cp {} "$results/" \; 2>/dev/null
 else
-  echo "sanitizers: the faults rostest under ASan is opt-in (SEGUE_SANITIZE_ROSTEST=1): an open report in ~pcl::PointCloud"
+  echo "sanitizers: the rostests with the sanitized nodes skipped (SEGUE_SANITIZE_ROSTEST=0)"
 fi
 
 if ((${#failures[@]})); then
   echo "sanitizers: FAILED: ${failures[*]}"
   exit 1
 fi
-echo "sanitizers: clean (the core and ROS-shell gtests under ASan/UBSan)"
+echo "sanitizers: clean (the core and ROS-shell gtests, and the rostests of the standalone nodes, under ASan/UBSan)"
