@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -33,6 +33,10 @@ from segue.exploration.explorer import Explorer, ExplorerConfig, ExplorerStatus
 from segue.exploration.strategies import make_strategy
 from segue.exploration.types import ExplorationInput
 from segue.grid import OccupancyGrid
+
+if TYPE_CHECKING:  # annotations only: the loop imports these where it needs them
+    from segue.frames import LidarScan
+    from segue.mapping.semantic_map import SemanticMap
 
 PROJECTIONS = ("depth", "lidar")
 
@@ -248,8 +252,8 @@ class _Episode:
 
         self.grid: OccupancyGrid | None = None  #: the paper's grid (explorer, metrics)
         self.nav_grid: OccupancyGrid | None = None  #: the grid navigation plans on
-        self.smap = None  #: segue.mapping.SemanticMap, made at the first frame
-        self.last_scan = None
+        self.smap: SemanticMap | None = None  #: made at the first frame
+        self.last_scan: LidarScan | None = None
         self.traj: list[tuple[float, float, float, float]] = []
         self.curves: dict[str, list[float]] = {
             k: [] for k in ("time_s", "path_length_m", "coverage", "average_entropy")}
@@ -280,9 +284,9 @@ class _Episode:
         frames = []
         for m in measurements:
             if isinstance(m, LidarMeasurement):
-                self.mapper.insert_scan(m.scan.points, m.scan.T_map_sensor)
+                self.mapper.insert_scan(m.scan.points, m.scan.require_T_map_sensor())
                 if self.nav_mapper is not None:
-                    self.nav_mapper.insert_scan(m.scan.points, m.scan.T_map_sensor)
+                    self.nav_mapper.insert_scan(m.scan.points, m.scan.require_T_map_sensor())
                 self.last_scan = m.scan
             else:
                 frames.append(m)
@@ -313,7 +317,8 @@ class _Episode:
                 proj = project_depth(frame, pf, cfg.projection_config)
             elif self.last_scan is not None:
                 proj = project_points(self.last_scan.points, frame.camera, self.T_cam_lidar,
-                                      self.last_scan.T_map_sensor, pf, cfg.projection_config)
+                                      self.last_scan.require_T_map_sensor(), pf,
+                                      cfg.projection_config)
             else:
                 proj = None
             if proj is not None:

@@ -29,6 +29,13 @@ class LidarScan:
     frame_id: str = "velodyne"
     T_map_sensor: np.ndarray | None = None  #: 4x4 pose of the sensor at stamp_s, when known
 
+    def require_T_map_sensor(self) -> np.ndarray:
+        """``T_map_sensor``; ValueError for a scan without a pose (the simulator poses every
+        scan; a ROS scan gets one from tf)."""
+        if self.T_map_sensor is None:
+            raise ValueError(f"LiDAR scan at {self.stamp_s:.3f} s has no T_map_sensor")
+        return self.T_map_sensor
+
 
 @dataclass
 class CameraFrame:

@@ -18,10 +18,14 @@ import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from segue.grid import OccupancyGrid
+
+if TYPE_CHECKING:  # numpy.typing needs numpy >= 1.20 at runtime; annotations only
+    import numpy.typing as npt
 
 TRAJECTORY_CSV = "trajectory.csv"
 TRAJECTORY_PNG = "trajectory.png"
@@ -29,7 +33,7 @@ SUMMARY_JSON = "exploration.json"
 TRAJECTORY_HEADER = "time_s,x_m,y_m,yaw_rad"
 
 
-def json_safe(v):
+def json_safe(v: Any) -> Any:
     """A JSON-safe copy of ``v``: numpy scalars become Python numbers, NaN/Inf become None,
     tuples become lists, keys become strings."""
     if isinstance(v, dict):
@@ -43,7 +47,7 @@ def json_safe(v):
     return v
 
 
-def write_json(path: str | Path, data) -> Path:
+def write_json(path: str | Path, data: Any) -> Path:
     """``data`` as indented strict JSON, written to a temporary file and moved over ``path``
     (a crash while writing never leaves half a file)."""
     import os
@@ -56,12 +60,12 @@ def write_json(path: str | Path, data) -> Path:
     return path
 
 
-def trajectory_array(trajectory) -> np.ndarray:
+def trajectory_array(trajectory: npt.ArrayLike) -> np.ndarray:
     """float64 (T, 4): time_s, x_m, y_m, yaw_rad."""
     return np.asarray(trajectory, dtype=np.float64).reshape(-1, 4)
 
 
-def write_trajectory_csv(path: str | Path, trajectory) -> Path:
+def write_trajectory_csv(path: str | Path, trajectory: npt.ArrayLike) -> Path:
     path = Path(path)
     np.savetxt(path, trajectory_array(trajectory), delimiter=",", header=TRAJECTORY_HEADER,
                comments="", fmt="%.4f")
@@ -78,7 +82,7 @@ def _geometry_row(occupancy: OccupancyGrid) -> np.ndarray:
     return np.array([g.width, g.height, g.resolution_m, g.origin_x_m, g.origin_y_m])
 
 
-def draw_trajectory(ax, occupancy: OccupancyGrid | None, trajectory,
+def draw_trajectory(ax: Any, occupancy: OccupancyGrid | None, trajectory: npt.ArrayLike,
                     goals: Sequence[Sequence[float]] = (), margin_m: float = 0.5) -> None:
     """The occupancy grid framed on its known cells, the trajectory (start, end) and the goals
     ((x, y, ...) rows) on a matplotlib axis."""
@@ -108,7 +112,8 @@ def draw_trajectory(ax, occupancy: OccupancyGrid | None, trajectory,
     ax.set_ylabel("y [m]")
 
 
-def trajectory_figure(path: str | Path, occupancy: OccupancyGrid | None, trajectory,
+def trajectory_figure(path: str | Path, occupancy: OccupancyGrid | None,
+                      trajectory: npt.ArrayLike,
                       goals: Sequence[Sequence[float]] = (), title: str = "") -> Path:
     """``trajectory.png``: see :func:`draw_trajectory`."""
     from segue.eval.figures import _plt, _save
@@ -120,7 +125,8 @@ def trajectory_figure(path: str | Path, occupancy: OccupancyGrid | None, traject
     return _save(fig, path)
 
 
-def write_run_results(directory: str | Path, summary: dict, trajectory,
+def write_run_results(directory: str | Path, summary: dict[str, Any],
+                      trajectory: npt.ArrayLike,
                       occupancy: OccupancyGrid | None = None,
                       goals: Sequence[Sequence[float]] = (), title: str = "",
                       figure: bool = True) -> list[Path]:

@@ -48,7 +48,7 @@ def _save(fig, path: str | Path) -> Path:
     return path
 
 
-def _plt():
+def _plt() -> Any:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -65,7 +65,8 @@ def load_curves(out_dir: Path, row: dict[str, Any]) -> dict[str, np.ndarray] | N
         return {k: z[k] for k in z.files}
 
 
-def load_maps(out_dir: Path, row: dict[str, Any]):
+def load_maps(out_dir: Path, row: dict[str, Any]
+              ) -> tuple[dict[str, np.ndarray], np.ndarray] | None:
     """(maps dict, trajectory (T, 4)) of an episode, or None if its artifacts are missing."""
     folder = out_dir / str(row.get("artifacts") or "")
     if not row.get("artifacts") or not (folder / "maps.npz").is_file():
@@ -135,11 +136,11 @@ def map_figure(rows, out_dir: str | Path, world: str, path: str | Path,
 
     plt = _plt()
     out_dir = Path(out_dir)
-    picked = []
+    picked: list[tuple[str, dict[str, Any], dict[str, np.ndarray], np.ndarray]] = []
     for m in methods:
         row = _episode_row(rows, world, default_config(m))
         loaded = load_maps(out_dir, row) if row is not None else None
-        if loaded is not None:
+        if row is not None and loaded is not None:
             picked.append((m, row, *loaded))
     if not picked:
         return None

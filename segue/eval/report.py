@@ -152,13 +152,13 @@ def evaluate_claims(rows: Sequence[dict[str, Any]], worlds: Sequence[str],
         if s.n == 0:
             claims.append(Claim(text, None, "no SeGuE US episodes", decided=False))
         else:
-            c, lo = s.mean["coverage"], min(s.values["coverage"])
-            detail = f"mean {c:.3f}, lowest episode {lo:.3f} (n = {s.n})"
+            cov, lo = s.mean["coverage"], min(s.values["coverage"])
+            detail = f"mean {cov:.3f}, lowest episode {lo:.3f} (n = {s.n})"
             if s.n < min_seeds:
                 claims.append(Claim(text, None, detail + f"; fewer than {min_seeds} seeds",
                                     decided=False))
             else:
-                claims.append(Claim(text, bool(c >= COVERAGE_TARGET), detail))
+                claims.append(Claim(text, bool(cov >= COVERAGE_TARGET), detail))
         lo_h, hi_h = FEATURE_ENTROPY_RANGE
         hs = {m: _stat(rows, w, m) for m in DISPLAY_NAMES}
         have = {m: st for m, st in hs.items() if st.n}

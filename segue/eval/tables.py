@@ -96,7 +96,7 @@ NA_NOTE = ("paper: the paper's own number (single runs; – where the paper has 
            "feature, h = (E - (1 - C) ln 150) / C, for the paper's rows from its C and E.")
 
 
-def _bold_best(stats, key: str, higher: bool):
+def _bold_best(stats: Iterable[Stats], key: str, higher: bool) -> float | None:
     vals = [s.mean[key] for s in stats if s.n and math.isfinite(s.mean[key])]
     if not vals:
         return None
@@ -156,11 +156,11 @@ def sweep_table(table: Table, world: str, rows: Sequence[dict[str, Any]]) -> lis
     pairs = _pairs(table)
     sts = [(k, aggregate(rows, world, a.config) if a else Stats(),
             aggregate(rows, world, b.config) if b else Stats(), a, b) for k, a, b in pairs]
-    for st in (1, 2):
-        for _, *x in sts:
+    for _, sa, sb, _, _ in sts:
+        for stat in (sa, sb):
             for key in METRICS:
-                x[st - 1].mean.setdefault(key, math.nan)
-                x[st - 1].std.setdefault(key, math.nan)
+                stat.mean.setdefault(key, math.nan)
+                stat.std.setdefault(key, math.nan)
     head = ("| Setting | SeGuE C ↑ | paper | SeGuE E ↓ | paper | SeGuE h | paper | "
             "No Score C ↑ | paper | No Score E ↓ | paper | No Score h | paper | p (C) | p (E) "
             "| n |")

@@ -141,7 +141,7 @@ class Explorer:
         self.done_reason = reason
         self._transition(ExplorerState.FAILED, reason)
 
-    def adopt(self, goal: Goal, robot_pose, time_s: float, reason: str) -> None:
+    def adopt(self, goal: Goal, robot_pose: Sequence[float], time_s: float, reason: str) -> None:
         """Take over ``goal`` (an explorer restarted from its checkpoint): send it again and
         navigate to it. Only from ``waiting`` once the server is ready, or from ``planning``."""
         self._time_s = float(time_s)

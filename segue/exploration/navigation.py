@@ -114,7 +114,8 @@ class GoalTracker:
         """The server was lost while a goal was active and is not back yet."""
         return self._lost_since_s is not None
 
-    def _resend(self, robot_pose, time_s: float, why: str) -> tuple[GoalEvent, str]:
+    def _resend(self, robot_pose: Sequence[float], time_s: float, why: str
+                ) -> tuple[GoalEvent, str]:
         assert self.goal is not None
         self.client.send(self.goal)
         self._resends += 1

@@ -21,6 +21,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Optional, Tuple
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from segue.grid import GridGeometry, OccupancyGrid, save_map_server
 from segue.mapping.semantic_map import SemanticMap, SemanticMapConfig
 from segue.perception import ade20k
 from segue.perception.heads import LinearHead
+
+if TYPE_CHECKING:
+    import zipfile
 
 FORMAT = "segue.semantic_map"
 VERSION = 1
@@ -114,8 +118,14 @@ _HEADER_KEYS = {"format": (str,), "version": (int,), "resolution_m": (int, float
                 "feature_dim": (int,), "num_classes": (int,), "head_checksum": (str, int),
                 "num_cells": (int,)}
 
+#: a check of an npy member's (dtype, shape) before its data is read: a message, or None if fine
+_MemberCheck = Callable[[np.dtype, Tuple[int, ...]], Optional[str]]
+#: numpy.lib.format: numpy's stubs leave its npy header readers untyped
+_NPY: Any = np.lib.format
 
-def _read_member(zf, npz_path: Path, key: str, check) -> np.ndarray:
+
+def _read_member(zf: zipfile.ZipFile, npz_path: Path, key: str, check: _MemberCheck
+                 ) -> np.ndarray:
     """Array ``key`` of an open npz (a ZipFile), its npy header checked by ``check(dtype,
     shape)`` (a message or None) before the data is read, so that a header cannot make the
     reader allocate more than the map header allows."""
@@ -127,11 +137,11 @@ def _read_member(zf, npz_path: Path, key: str, check) -> np.ndarray:
         raise _fail(npz_path, f"array {key!r} is missing") from None
     try:
         with zf.open(info) as f:
-            version = np.lib.format.read_magic(f)
+            version = _NPY.read_magic(f)
             if version == (1, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+                shape, fortran, dtype = _NPY.read_array_header_1_0(f)
             elif version == (2, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+                shape, fortran, dtype = _NPY.read_array_header_2_0(f)
             else:
                 raise _fail(npz_path, f"array {key!r}: unsupported npy version {version}")
             if dtype.hasobject:
@@ -160,7 +170,7 @@ def _read_member(zf, npz_path: Path, key: str, check) -> np.ndarray:
     return a.reshape(shape, order="F" if fortran else "C")
 
 
-def _check_header(npz_path: Path, header) -> dict:
+def _check_header(npz_path: Path, header: Any) -> dict[str, Any]:
     """The header as a dict, every key load_semantic_map uses present, typed and in bounds."""
     if not isinstance(header, dict):
         raise _fail(npz_path, f"header is a JSON {type(header).__name__}, not an object")
@@ -221,7 +231,7 @@ def load_semantic_map(path: str | Path, head: LinearHead,
         if "header.npy" not in zf.namelist():
             raise _fail(npz_path, "no header")
 
-        def header_ok(dtype, shape):
+        def header_ok(dtype: np.dtype, shape: tuple[int, ...]) -> str | None:
             if shape != () or dtype.kind not in "US":
                 return f"should be a string, got {dtype} {shape}"
             if dtype.itemsize > 4 * MAX_HEADER_CHARS:
@@ -258,7 +268,8 @@ def load_semantic_map(path: str | Path, head: LinearHead,
         for key, (dtype, ndim) in wanted.items():
             shape = (n, head.feature_dim) if ndim == 2 else (n,)
 
-            def ok(got_dtype, got_shape, dtype=dtype, shape=shape):
+            def ok(got_dtype: np.dtype, got_shape: tuple[int, ...], dtype: Any = dtype,
+                   shape: tuple[int, ...] = shape) -> str | None:
                 if got_dtype != np.dtype(dtype) or got_shape != shape:
                     return f"should be {np.dtype(dtype)} {shape}, got {got_dtype} {got_shape}"
                 return None
@@ -302,7 +313,7 @@ def convergence_state(smap: SemanticMap) -> dict:
             "num_checkpoints": int(smap.num_checkpoints)}
 
 
-def _restore_convergence_state(smap: SemanticMap, state, path: Path) -> None:
+def _restore_convergence_state(smap: SemanticMap, state: Any, path: Path) -> None:
     if state is None:  # a file written before the state was saved
         return
     if not isinstance(state, dict):

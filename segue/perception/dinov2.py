@@ -30,7 +30,7 @@ import hashlib
 import math
 import re
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -258,7 +258,7 @@ class Block(nn.Module):
         self.attn = Attention(d, spec.num_heads)
         self.ls1 = LayerScale(d)
         self.norm2 = nn.LayerNorm(d, eps=1e-6)
-        ffn = Mlp if spec.ffn == "mlp" else SwiGLUFFNFused
+        ffn: Callable[[int, int], nn.Module] = Mlp if spec.ffn == "mlp" else SwiGLUFFNFused
         self.mlp = ffn(d, spec.ffn_hidden)
         self.ls2 = LayerScale(d)
 
@@ -651,7 +651,8 @@ class Dinov2Extractor:
             if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
                 raise ValueError(f"dinov2: frame {i}: rgb must be (H, W, 3) uint8, got "
                                  f"{rgb.shape} {rgb.dtype}")
-            by_size.setdefault(rgb.shape[:2], []).append(i)
+            h, w = rgb.shape[:2]
+            by_size.setdefault((h, w), []).append(i)
         with self._lock, torch.inference_mode():
             for size, idx in by_size.items():
                 for s in range(0, len(idx), self.config.batch_size):

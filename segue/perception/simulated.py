@@ -49,7 +49,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Tuple
+from typing import TYPE_CHECKING, Any, Tuple
 
 import numpy as np
 
@@ -59,6 +59,9 @@ from segue.frames import CameraFrame
 from segue.perception import ade20k
 from segue.perception.base import PatchFeatures
 from segue.perception.heads import LinearHead
+
+if TYPE_CHECKING:  # numpy.typing needs numpy >= 1.20 at runtime; annotations only
+    import numpy.typing as npt
 
 #: Groups of ADE20K classes a real model confuses (a class belongs to at most one group).
 DEFAULT_CONFUSION_GROUPS: tuple[tuple[str, ...], ...] = (
@@ -243,13 +246,13 @@ _BIAS_TABLE_ROWS = 8192  #: random vectors the viewpoint biases are drawn from (
 _M1, _M2 = np.uint64(0xBF58476D1CE4E5B9), np.uint64(0x94D049BB133111EB)
 
 
-def _mix(x: np.ndarray) -> np.ndarray:
+def _mix(x: npt.ArrayLike) -> np.ndarray:
     """splitmix64's finaliser on uint64 arrays (wrapping arithmetic): a seeded hash."""
-    x = np.asarray(x, np.uint64)
+    u = np.asarray(x, np.uint64)
     with np.errstate(over="ignore"):
-        x = (x ^ (x >> np.uint64(30))) * _M1
-        x = (x ^ (x >> np.uint64(27))) * _M2
-    return x ^ (x >> np.uint64(31))
+        u = (u ^ (u >> np.uint64(30))) * _M1
+        u = (u ^ (u >> np.uint64(27))) * _M2
+    return u ^ (u >> np.uint64(31))
 
 
 def _uniform(keys: np.ndarray, stream: int) -> np.ndarray:
@@ -646,10 +649,11 @@ def replay_feature_entropy(trajectory: np.ndarray, occupancy, configs: dict, see
         scan = sim.lidar.measure(sim.caster, T_base @ sim.T_base_lidar, float(t), sim.rng).scan
         frames += 1
         for k, e in exs.items():
-            proj = project_points(scan.points, frame.camera, T_cam_lidar, scan.T_map_sensor,
+            proj = project_points(scan.points, frame.camera, T_cam_lidar,
+                                  scan.require_T_map_sensor(),
                                   e.extract(frame), pc)
             maps[k].integrate_projection(proj)
-    out = {"frames": frames}
+    out: dict[str, Any] = {"frames": frames}
     for k, m in maps.items():
         s = summary(m, occupancy)
         from segue.eval.paper import feature_entropy
@@ -720,7 +724,7 @@ def _main(argv=None) -> int:
                          "(each FIELD=values, a grid over all given fields) and print h of each")
     ap.add_argument("--no-tables", action="store_true", help="skip the synthetic tables")
     args = ap.parse_args(argv)
-    over = {k: float(v) for k, v in args.set}
+    over: dict[str, Any] = {k: float(v) for k, v in args.set}  # fields named on the CLI
     cfg = SimulatedExtractorConfig(**over) if over else None
     if args.no_tables:
         return _episodes(args, cfg)

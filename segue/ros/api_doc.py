@@ -70,8 +70,8 @@ def _type_name(t) -> str:
         args = typing.get_args(t)
         return f"{_type_name(args[0]) if args else 'any'}[]"
     if origin is typing.Union or origin is getattr(types, "UnionType", typing.Union):  # 3.10+
-        args = [a for a in typing.get_args(t) if a is not type(None)]
-        return " or ".join(_type_name(a) for a in args) + " or null"
+        members = [a for a in typing.get_args(t) if a is not type(None)]
+        return " or ".join(_type_name(a) for a in members) + " or null"
     if t is dict or origin is dict:
         return "mapping"
     return getattr(t, "__name__", str(t))
@@ -109,7 +109,7 @@ def rows(cls: type, prefix: str = "", default=None) -> list[tuple[str, str, str,
         hint = hints.get(f.name)
         name = f"{prefix}{f.name}"
         value = getattr(default, f.name)
-        if dataclasses.is_dataclass(hint):
+        if isinstance(hint, type) and dataclasses.is_dataclass(hint):
             out += rows(hint, name + "/", value)
             continue
         out.append((name, _type_name(hint), _fmt(value), unit_of(f.name),

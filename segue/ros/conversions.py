@@ -21,6 +21,7 @@ as Python lists.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import rospy
@@ -32,7 +33,7 @@ from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, Poi
 from segue.camera import PinholeCamera
 from segue.grid import GridGeometry, OccupancyGrid, resample_aligned
 from segue.msg import ClassMap, ScoreGrid
-from segue.results import json_safe  # noqa: F401 (re-exported: the nodes import it from here)
+from segue.results import json_safe as json_safe  # re-exported (older imports)
 from segue.transforms import make_T, rot_z
 
 # ---------------------------------------------------------------------------------------------
@@ -387,8 +388,10 @@ def cloud_to_msg(points: np.ndarray, frame_id: str, stamp: rospy.Time,
     msg.header.stamp = stamp
     msg.height = 1
     msg.width = n
+    layout = VELODYNE_DTYPE.fields
+    assert layout is not None  # a structured dtype
     msg.fields = [
-        PointField(name, VELODYNE_DTYPE.fields[name][1], dt, 1)
+        PointField(name, layout[name][1], dt, 1)
         for name, dt in (("x", PointField.FLOAT32), ("y", PointField.FLOAT32),
                          ("z", PointField.FLOAT32), ("intensity", PointField.FLOAT32),
                          ("ring", PointField.UINT16), ("time", PointField.FLOAT32))
@@ -423,9 +426,11 @@ def cloud_from_msg(msg: PointCloud2, finite_only: bool = True
     if row_step < n_cols * step or len(raw) < (n_rows - 1) * row_step + n_cols * step:
         raise ValueError(f"PointCloud2: {len(raw)} data bytes for {n_rows} rows x {n_cols} "
                          f"points of {step} bytes (row_step {row_step})")
-    order = ">" if msg.is_bigendian else "<"
+    order: Literal[">", "<"] = ">" if msg.is_bigendian else "<"
     wanted = [n for n in ("x", "y", "z", "ring") if n in fields]
-    spec = {"names": [], "formats": [], "offsets": [], "itemsize": step}
+    names: list[str] = []
+    formats: list[np.dtype] = []
+    offsets: list[int] = []
     for name in wanted:
         f = fields[name]
         if f.datatype not in _FIELD_DTYPES:
@@ -434,12 +439,13 @@ def cloud_from_msg(msg: PointCloud2, finite_only: bool = True
         if int(f.count) < 1 or int(f.offset) + size > step:
             raise ValueError(f"PointCloud2 field '{name}' (offset {f.offset}, {size} bytes, "
                              f"count {f.count}) does not fit a point of {step} bytes")
-        spec["names"].append(name)
-        spec["formats"].append(np.dtype(_FIELD_DTYPES[f.datatype]).newbyteorder(order))
-        spec["offsets"].append(int(f.offset))
-    dtype = np.dtype(spec)
-    rows = [np.ndarray((n_cols,), dtype=dtype, buffer=raw, offset=r * row_step)
-            for r in range(n_rows)]
+        names.append(name)
+        formats.append(np.dtype(_FIELD_DTYPES[f.datatype]).newbyteorder(order))
+        offsets.append(int(f.offset))
+    dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": step})
+    rows: list[np.ndarray] = [
+        np.ndarray((n_cols,), dtype=dtype, buffer=raw, offset=r * row_step)
+        for r in range(n_rows)]
     arr = rows[0] if n_rows == 1 else np.concatenate(rows)
     pts = np.stack([arr["x"], arr["y"], arr["z"]], axis=1).astype(np.float32)
     ring = arr["ring"].astype(np.uint16) if "ring" in fields else None

@@ -48,6 +48,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import rospy
@@ -76,6 +77,10 @@ from segue.ros.conversions import (
 from segue.ros.navigation import ActionlibNavigationClient
 from segue.transforms import T_to_pose2d
 
+if TYPE_CHECKING:  # annotations only: segue.exploration is imported where it is used
+    from segue.exploration import ExplorationInput
+    from segue.exploration.scores import PoseScorerLike
+
 SCORERS = ("core", "service")
 RESUME_MODES = ("never", "same_run", "always")
 CHECKPOINT_FORMAT = "segue.explorer_checkpoint"
@@ -90,6 +95,11 @@ _SAMPLES_KEY = {
     "noscore-is": ("importance", "samples_per_iteration"),
     "rrg-nbv": (None, "samples_per_step"),
 }
+
+
+def _float_or_nan(v: Any) -> float:
+    """A checkpoint's number (strict JSON writes NaN as null)."""
+    return float("nan") if v is None else float(v)
 
 
 def _explorer_config_type():
@@ -441,6 +451,7 @@ class ExplorerNode:
         self.service_scorer: ResilientScorer | None = None
 
         def factory(view, min_visible_cells, num_threads):
+            inner: PoseScorerLike
             if c.scorer == "service":
                 fallback = ((lambda: core_scorer_factory(view, min_visible_cells, num_threads))
                             if c.scorer_fallback else None)
@@ -523,7 +534,7 @@ class ExplorerNode:
     def _on_metrics(self, msg: MapMetrics) -> None:
         self.metrics = msg
 
-    def _observation(self):
+    def _observation(self) -> tuple[ExplorationInput | None, str]:
         from segue.exploration import ExplorationInput
 
         msg, self._occ_msg = self._occ_msg, None
@@ -683,8 +694,9 @@ class ExplorerNode:
         if self.explorer.finished:
             self._finish()
 
-    def _on_new_goal(self, obs) -> None:
+    def _on_new_goal(self, obs: ExplorationInput) -> None:
         g = self.explorer.goal
+        assert g is not None  # called when the explorer took a new goal
         self.goals.append((g.pose.x, g.pose.y, g.pose.yaw, float(g.score)))
         if self.recorder is not None and self._cand_pub.get_num_connections():
             self._cand_pub.publish(self._candidate_markers(*self.recorder.candidates()))
@@ -957,10 +969,12 @@ class ExplorerNode:
         e = self.explorer
         t = e.tracker
         try:
-            self.trajectory = [tuple(float(v) for v in r) for r in d["trajectory"]]
-            self.goals = [tuple(float(v) for v in r) for r in d["goals"]]
-            self.coverage_history = [tuple(float(v) if v is not None else float("nan")
-                                           for v in r) for r in d["coverage_history"]]
+            self.trajectory = [(float(ts), float(x), float(y), float(yaw))
+                               for ts, x, y, yaw in d["trajectory"]]
+            self.goals = [(float(x), float(y), float(yaw), float(score))
+                          for x, y, yaw, score in d["goals"]]
+            self.coverage_history = [(_float_or_nan(ts), _float_or_nan(cov), _float_or_nan(ent))
+                                     for ts, cov, ent in d["coverage_history"]]
             self.start_time_s = d.get("start_time_s")
             sp = d.get("start_pose")
             e.start_pose = None if sp is None else Pose2D(*(float(v) for v in sp))

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-from typing import Callable  # subscripted at run time (aliases): collections.abc on 3.9+ only
+from typing import Any, Callable  # subscripted at run time (aliases): collections.abc on 3.9+ only
 
 import actionlib
 import numpy as np
@@ -51,7 +51,7 @@ class MoveBaseServer:
         self._resolve = resolve_frame
         self._lock = threading.Lock()
         self._requests: deque = deque()
-        self._current = None  # (ServerGoalHandle, navigation goal id)
+        self._current: tuple[Any, int] | None = None  # (ServerGoalHandle or None, goal id)
         self._published_plan_version = -1
         self.goals_received = 0
         self.goals_succeeded = 0

@@ -43,6 +43,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import message_filters
 import numpy as np
@@ -63,6 +64,7 @@ from segue.mapping import metrics as map_metrics
 from segue.mapping.projection import ProjectionConfig, project_depth, project_points
 from segue.msg import ClassMap, MapMetrics, ScoreGrid
 from segue.perception import EXTRACTORS
+from segue.results import json_safe
 from segue.ros.conversions import (
     SemanticGrids,
     camera_from_msg,
@@ -71,7 +73,6 @@ from segue.ros.conversions import (
     cloud_from_msg,
     depth_from_any,
     image_from_msg,
-    json_safe,
     occupancy_from_msg,
     rgb_from_any,
     score_grid_to_msg,
@@ -240,7 +241,7 @@ class SemanticMapperNode:
         self.counters = _Counters()
         self._map_lock = threading.Lock()  # the semantic map and the occupancy grid
         self._cond = threading.Condition()
-        self._pending = None
+        self._pending: tuple[Any, ...] | None = None  #: the latest synchronised set
         self._stop = False
         self._last_publish_s = -np.inf
         self._last_checkpoint_s: float | None = None
@@ -477,6 +478,7 @@ class SemanticMapperNode:
         frame = CameraFrame(rgb, camera, stamp_s, depth, labels, image.header.frame_id, T_map_cam)
         features = self.extractor.extract(frame)
         if c.projection_source == "lidar":
+            assert points is not None and T_map_lidar is not None  # the cloud is a synced input
             T_cam_lidar = invert(T_map_cam) @ T_map_lidar
             proj = project_points(points, camera, T_cam_lidar, T_map_lidar, features,
                                   c.projection, T_ground_map=T_ground_map)
@@ -487,7 +489,9 @@ class SemanticMapperNode:
             if self.smap is None:
                 self.smap = SemanticMap(occupancy.geometry, self.head, c.map,
                                         extractor_name=c.extractor)
-            self._follow(self._latest_occupancy())  # a map that came during extraction
+            latest = self._latest_occupancy()  # a map that came during extraction
+            if latest is not None:
+                self._follow(latest)
             stats = self.smap.integrate_projection(proj)
             self.counters.fused += 1
             self._last_fused_s = stamp_s
@@ -502,15 +506,22 @@ class SemanticMapperNode:
         return True
 
     # -- outputs ------------------------------------------------------------------------------
+    def _map(self) -> SemanticMap:
+        """The semantic map, made at the first fused frame (map lock held by the caller)."""
+        if self.smap is None:
+            raise RuntimeError("semantic_mapper: no semantic map before the first fused frame")
+        return self.smap
+
     def grids(self) -> SemanticGrids:
         """The semantic map's grids on its current geometry (map lock held by the caller)."""
-        m = self.smap
+        m = self._map()
         return SemanticGrids(m.geometry, m.score_grid(copy=True), m.converged_mask(copy=True),
                              m.feature_mask())
 
     def metrics(self) -> dict:
         """coverage, average entropy and counts on the latest occupancy grid (lock held)."""
-        out = {"coverage": 0.0, "average_entropy_nats": float("nan"), "known_cells": 0,
+        out: dict[str, Any] = {"coverage": 0.0, "average_entropy_nats": float("nan"),
+                               "known_cells": 0,
                "feature_cells": 0}
         if self.smap is not None and self.occupancy is not None:
             out.update(map_metrics.summary(self.smap, self.occupancy))
@@ -526,7 +537,7 @@ class SemanticMapperNode:
         c = self.config
         grids = self.grids()
         self._score_pub.publish(score_grid_to_msg(grids, c.map_frame, stamp))
-        classes = self.smap.class_map()
+        classes = self._map().class_map()
         self._class_pub.publish(class_map_to_msg(classes, grids.geometry, c.map_frame, stamp))
         m = self.metrics()
         msg = MapMetrics()

@@ -348,11 +348,12 @@ class SimNode:
         if self._rgb_pub.get_num_connections():
             self._rgb_pub.publish(msgs["rgb"])
         self._rgb_info_pub.publish(msgs["info"])
-        if "depth" in msgs:
+        if "depth" in msgs and self._depth_pub is not None and self._depth_info_pub is not None:
             if self._depth_pub.get_num_connections():
                 self._depth_pub.publish(msgs["depth"])
             self._depth_info_pub.publish(msgs["info"])
-        if "labels" in msgs and self._labels_pub.get_num_connections():
+        if "labels" in msgs and self._labels_pub is not None and \
+                self._labels_pub.get_num_connections():
             self._labels_pub.publish(msgs["labels"])
         self.counts["images"] += 1
 
@@ -365,11 +366,11 @@ class SimNode:
         now = self.sim.time_s
         manual = cmd is not None and now - cmd[2] <= self.config.cmd_vel_timeout_s
         v = w = 0.0
-        if self.move_base is not None:
+        if self.move_base is not None and self.nav is not None:  # made together
             self.move_base.process_requests()
             if self.nav.active:
                 v, w = self.nav.step(self.config.step_s, self.sim.robot_pose, self._occupancy())
-        if manual:
+        if manual and cmd is not None:
             v, w = cmd[0], cmd[1]
         self.sim.set_cmd_vel(v, w)
 

@@ -226,6 +226,12 @@ class NavigationServer:
         return self.goal is not None
 
     @property
+    def _pursued(self) -> _Goal:
+        """The current goal, for the control steps (which only run while there is one)."""
+        assert self._current is not None
+        return self._current
+
+    @property
     def recovering(self) -> str | None:
         """The recovery behaviour running now, or None."""
         return self._recovering
@@ -290,6 +296,7 @@ class NavigationServer:
                 self.num_replans_blocked += 1
                 need = True
         if need and not self._replan(x, y, occupancy):
+            assert self._first_fail_s is not None  # a failed _replan sets it
             if self.time_s - self._first_fail_s >= c.planner_patience_s:
                 self._finish(GoalState.ABORTED, "failed to find a valid plan: "
                              + self._fail_reason)
@@ -324,7 +331,7 @@ class NavigationServer:
             self.num_recoveries += 1
             self.recovery_log.append((self.time_s, b, why))
             log.info("navigation goal %d: %s; recovery behaviour %d/%d: %s",
-                     self._current.goal_id, why, self._recovery_index,
+                     self._pursued.goal_id, why, self._recovery_index,
                      len(c.recovery_behaviors), b)
             if self._recovery_anchor is None:
                 self._recovery_anchor = (x, y)
@@ -350,6 +357,7 @@ class NavigationServer:
         c = self.config
         b = self._recovering
         elapsed = self.time_s - self._recovery_start_s
+        assert self._recovery_start_pose is not None  # _start_recovery set it
         x0, y0, _ = self._recovery_start_pose
         self._recovery_turned += abs(float(wrap_angle(yaw - self._recovery_last_yaw)))
         self._recovery_last_yaw = yaw
@@ -409,7 +417,7 @@ class NavigationServer:
     # -- internals ----------------------------------------------------------------------------
     def _replan(self, x: float, y: float, occupancy: OccupancyGrid) -> bool:
         c = self.config
-        g = self._current
+        g = self._pursued
         self._last_plan_s = self.time_s
         self._costmap = build_costmap(occupancy, c.planner)
         self._last_block_check_s = self.time_s
@@ -439,10 +447,11 @@ class NavigationServer:
         # lookahead point: first path point at least lookahead_m away (or the path's end)
         rest = p[self._path_index:]
         far = np.nonzero(np.hypot(rest[:, 0] - x, rest[:, 1] - y) >= c.lookahead_m)[0]
-        tx, ty = rest[far[0]] if len(far) else (self._current.pose.x, self._current.pose.y)
+        goal = self._pursued.pose
+        tx, ty = rest[far[0]] if len(far) else (goal.x, goal.y)
         if not len(far):
             # near the end: aim at the goal itself
-            tx, ty = self._current.pose.x, self._current.pose.y
+            tx, ty = goal.x, goal.y
         heading = float(np.arctan2(ty - y, tx - x))
         err = float(wrap_angle(heading - yaw))
         if abs(err) > c.rotate_in_place_rad:

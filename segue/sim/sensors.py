@@ -207,8 +207,10 @@ class Camera:
             T_cam_map = np.ascontiguousarray(invert(T_map_cam))
             return self._raster.render(T_cam_map, p.width, p.height, p.fx, p.fy, p.cx, p.cy,
                                        c.min_depth_m * 0.5, c.far_clip_m, self.num_threads)
-        hits = self._caster.cast_from(T_map_cam[:3, 3], self._unit_rays, T_map_cam[:3, :3],
-                                      tnear=0.0, tfar=c.far_clip_m)
+        caster = self._caster
+        assert caster is not None  # made in __init__ unless the raster renders
+        hits = caster.cast_from(T_map_cam[:3, 3], self._unit_rays, T_map_cam[:3, :3],
+                                tnear=0.0, tfar=c.far_clip_m)
         t = hits.t.copy()
         tri = hits.triangle.copy()
         # the raster clips at a near plane (z = near): look past nearer surfaces the same way
@@ -222,7 +224,7 @@ class Camera:
             rays = np.empty((len(close), 6), np.float32)
             rays[:, :3] = o + dirs_w[close] * (t[close, None] + 1e-4)
             rays[:, 3:] = dirs_w[close]
-            again = self._caster.cast(rays, 0.0, c.far_clip_m)
+            again = caster.cast(rays, 0.0, c.far_clip_m)
             t[close] = np.where(again.hit, t[close] + 1e-4 + again.t, np.inf)
             tri[close] = again.triangle
         depth = t * self._z_of_unit

@@ -104,8 +104,9 @@ class Simulator:
         self.lidar = Lidar(c.lidar)
         self.camera = Camera(c.camera, world, self.caster, num_threads=c.num_threads)
         self.collision = CollisionModel(world, c.robot)
-        start = c.start_pose or world.spawn_pose or find_free_pose(
+        x0, y0, yaw0 = c.start_pose or world.spawn_pose or find_free_pose(
             self.collision, (0.0, 0.0), min_clearance_m=c.start_clearance_m)
+        start = (x0, y0, yaw0)  # start_pose was checked to hold three values
         self.robot = DiffDriveRobot(c.robot, self.collision, start)
         self.time_s = 0.0
         self._T_map_odom = pose2d_to_T(*start)  # odometry starts at the start pose

@@ -300,7 +300,7 @@ def _parse_xml(path: Path, report: ImportReport) -> ET.Element:
 
 
 def _floats(text: str | None, n: int, what: str, report: ImportReport,
-            default: list[float] | None = None) -> list[float] | None:
+            default: list[float]) -> list[float]:
     if text is None:
         return default
     try:
@@ -485,14 +485,15 @@ class _Importer:
             return
         name_e = inc.find("name")
         name_override = name_e.text.strip() if name_e is not None and name_e.text else None
-        pose_override = inc.find("pose") is not None and bool((inc.find("pose").text or "").strip())
+        pose_e = inc.find("pose")
+        pose_override = pose_e is not None and bool((pose_e.text or "").strip())
         T_override = _pose(inc, self.report, f"include {uri}") if pose_override else None
         self.model(model, T_parent, scope, uri, sdf_path.parent, name_override, T_override)
 
     def model(self, m: ET.Element, T_parent: np.ndarray, scope: list[str], uri: str | None,
               context_dir: Path, name_override: str | None = None,
               T_override: np.ndarray | None = None) -> None:
-        name = name_override or m.get("name", "model")
+        name = name_override if name_override else m.get("name", "model")
         what = "::".join(scope + [name])
         if len(scope) > MAX_NESTING:
             self.report.warn("nesting_too_deep", f"{what}: model ignored")

@@ -52,6 +52,23 @@ def _origin(occupancy: OccupancyGrid, pose):
     return cx, cy
 
 
+def _start(occupancy: OccupancyGrid, pose, config
+           ) -> tuple[np.ndarray, np.ndarray, tuple[int, int] | None, int]:
+    """What both implementations start from: (mask with the pose's own cell set when
+    ``min_range_m`` is 0, blocking mask, the pose's cell or None when no cell can be visible
+    (off the map, or a blocking cell), reach in cells around it)."""
+    g = occupancy.geometry
+    mask = np.zeros(g.shape, dtype=bool)
+    blocking = blocking_mask(occupancy, config)
+    origin = _origin(occupancy, pose)
+    reach = math.ceil(config.max_range_m / g.resolution_m) + 2
+    if origin is None or blocking[origin[1], origin[0]]:
+        return mask, blocking, None, reach
+    if config.min_range_m / g.resolution_m <= RANGE_SLACK_CELLS:
+        mask[origin[1], origin[0]] = True
+    return mask, blocking, origin, reach
+
+
 def _in_view(dx: int, dy: int, yaw: float, config, resolution_m: float) -> bool:
     """Whether a cell centre at integer offset (dx, dy) cells from the start is in the field of
     view."""
@@ -116,18 +133,13 @@ def segment_reaches(blocks, start_cell, target) -> bool:
 def view_mask_reference(occupancy: OccupancyGrid, pose, config) -> np.ndarray:
     """bool (H, W) view mask of ``pose = (x, y, yaw)``: one straight segment per cell."""
     g = occupancy.geometry
-    mask = np.zeros(g.shape, dtype=bool)
-    blocking = blocking_mask(occupancy, config)
-    origin = _origin(occupancy, pose)
-    if origin is None or blocking[origin[1], origin[0]]:
+    mask, blocking, origin, reach = _start(occupancy, pose, config)
+    if origin is None:
         return mask
 
     def blocks(i: int, j: int) -> bool:
         return not (0 <= i < g.width and 0 <= j < g.height) or bool(blocking[j, i])
 
-    if config.min_range_m / g.resolution_m <= RANGE_SLACK_CELLS:
-        mask[origin[1], origin[0]] = True
-    reach = math.ceil(config.max_range_m / g.resolution_m) + 2
     yaw = float(pose[2])
     for cy in range(max(0, origin[1] - reach), min(g.height, origin[1] + reach + 1)):
         for cx in range(max(0, origin[0] - reach), min(g.width, origin[0] + reach + 1)):
@@ -147,15 +159,10 @@ def view_mask_numpy(occupancy: OccupancyGrid, pose, config, chunk: int = 2048) -
     [2by - 1, 2by + 1]; the segment touches it when their bounding boxes overlap and the square's
     four corners do not all lie strictly on one side of the segment's line."""
     g = occupancy.geometry
-    mask = np.zeros(g.shape, dtype=bool)
-    blocking = blocking_mask(occupancy, config)
-    origin = _origin(occupancy, pose)
-    if origin is None or blocking[origin[1], origin[0]]:
+    mask, blocking, origin, reach = _start(occupancy, pose, config)
+    if origin is None:
         return mask
     ocx, ocy = origin
-    if config.min_range_m / g.resolution_m <= RANGE_SLACK_CELLS:
-        mask[ocy, ocx] = True
-    reach = math.ceil(config.max_range_m / g.resolution_m) + 2
     y0, y1 = max(0, ocy - reach), min(g.height, ocy + reach + 1)
     x0, x1 = max(0, ocx - reach), min(g.width, ocx + reach + 1)
     ty, tx = np.mgrid[y0:y1, x0:x1]
