@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from grid_reference import cellwise_resample
 
 from segue.config import ConfigError
 from segue.grid import (
@@ -31,19 +32,6 @@ def test_offsets_between_aligned_grids():
         a.offset_of(GridGeometry(4, 4, 0.05, 0.26, 0.0))
 
 
-def _cellwise_resample(values, src, dst, fill):
-    """resample_aligned's definition, cell by cell: each dst cell takes the src cell under its
-    centre, ``fill`` where there is none."""
-    want = np.full(dst.shape + values.shape[2:], fill, dtype=values.dtype)
-    for cy in range(dst.height):
-        for cx in range(dst.width):
-            x, y = dst.cell_center(cx, cy)
-            sx, sy = src.world_to_cell(x, y)
-            if src.contains(sx, sy):
-                want[cy, cx] = values[sy, sx]
-    return want
-
-
 @pytest.mark.parametrize("dst", [
     GridGeometry(20, 15, 0.05, -0.20, -0.40),  # grown on every side
     GridGeometry(5, 4, 0.05, 0.25, -0.10),  # a window inside
@@ -61,7 +49,7 @@ def test_resample_aligned_matches_a_cellwise_copy(rng, dst):
                          (rng.normal(size=src.shape + (3,)), 0.0)):  # trailing axes are kept
         got = resample_aligned(values, src, dst, fill)
         assert got.dtype == values.dtype
-        np.testing.assert_array_equal(got, _cellwise_resample(values, src, dst, fill))
+        np.testing.assert_array_equal(got, cellwise_resample(values, src, dst, fill))
 
 
 def test_resample_aligned_round_trips_and_rejects_bad_input(rng):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import rospy
 from geometry_msgs.msg import Pose, PoseStamped
+from grid_reference import cellwise_resample
 from nav_msgs.msg import OccupancyGrid as OccupancyGridMsg
 from nav_msgs.msg import Path
 from rospy.numpy_msg import numpy_msg
@@ -149,14 +150,7 @@ def test_resample_aligned_against_a_cellwise_reference(rng):
                 GridGeometry(6, 6, 0.05, 0.40, 0.0),  # partly overlapping
                 GridGeometry(3, 3, 0.05, 5.0, 5.0)):  # disjoint
         got = cv.resample_aligned(values, src, dst, -1.0)
-        want = np.full(dst.shape, -1.0, np.float32)
-        for cy in range(dst.height):
-            for cx in range(dst.width):
-                x, y = dst.cell_center(cx, cy)
-                sx, sy = src.world_to_cell(x, y)
-                if src.contains(sx, sy):
-                    want[cy, cx] = values[sy, sx]
-        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(got, cellwise_resample(values, src, dst, -1.0))
     with pytest.raises(ValueError, match="not aligned"):
         cv.resample_aligned(values, src, GridGeometry(5, 5, 0.05, 0.12, 0.0), 0.0)
     grids = cv.SemanticGrids(src, values, np.ones(src.shape, np.uint8), np.ones(src.shape, bool))
@@ -164,16 +158,12 @@ def test_resample_aligned_against_a_cellwise_reference(rng):
     assert big.score[0, 0] == 1.0 and big.converged[0, 0] == 0 and not big.has_feature[0, 0]
     assert big.has_feature.sum() == src.size
     # off the lattice (an external SLAM's map before the semantic mapper followed it): each
-    # cell takes the cell under its centre, the same rule as the loop above
+    # cell takes the cell under its centre, the same rule as above
     for dst in (GridGeometry(5, 5, 0.05, 0.013, -0.02), GridGeometry(4, 3, 0.1, -0.03, 0.011)):
         off = grids.aligned_to(dst)
-        for cy in range(dst.height):
-            for cx in range(dst.width):
-                x, y = dst.cell_center(cx, cy)
-                sx, sy = src.world_to_cell(x, y)
-                inside = bool(src.contains(sx, sy))
-                assert off.has_feature[cy, cx] == inside
-                assert off.score[cy, cx] == (values[sy, sx] if inside else 1.0)
+        inside = cellwise_resample(np.ones(src.shape, bool), src, dst, False)
+        np.testing.assert_array_equal(off.has_feature, inside)
+        np.testing.assert_array_equal(off.score, cellwise_resample(values, src, dst, 1.0))
 
 
 # -- point clouds -----------------------------------------------------------------------------

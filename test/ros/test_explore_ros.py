@@ -13,13 +13,13 @@ first metrics after the restart hold at least the cells it had when it was kille
 import json
 import os
 import tempfile
-import time
 import unittest
 from pathlib import Path
 
 import rosnode
 import rospy
 import rostest
+from ros_test_helpers import wait_until
 from std_srvs.srv import Trigger
 from visualization_msgs.msg import MarkerArray
 
@@ -40,12 +40,7 @@ class ExploreFullGraph(unittest.TestCase):
         rospy.Subscriber("explorer/candidates", MarkerArray, markers.append, queue_size=5)
 
         def wait_for(cond, timeout_s):
-            deadline = time.monotonic() + timeout_s
-            while time.monotonic() < deadline and not rospy.is_shutdown():
-                if cond():
-                    return True
-                time.sleep(0.2)
-            return cond()
+            return wait_until(cond, timeout_s, period_s=0.2)
 
         # first goal sent: pause and resume through the lifecycle services
         self.assertTrue(wait_for(lambda: any(s.goals_sent >= 1 for s in statuses), 120.0),

@@ -21,9 +21,9 @@ import numpy as np
 import rospy
 import rostest
 import tf2_ros
-from geometry_msgs.msg import TransformStamped
 from map_msgs.msg import OccupancyGridUpdate
 from nav_msgs.msg import OccupancyGrid
+from ros_test_helpers import box_room_points, transform
 from sensor_msgs import point_cloud2
 from std_msgs.msg import Header
 
@@ -33,36 +33,12 @@ ROOM = (-1.985, 4.015, -1.485, 2.515)
 PILLARS = [(2.0, 1.5), (2.6, 1.5), (3.2, 1.5), (2.6, -0.8)]  # map (x, y) [m]
 
 
-def room_points():
-    el = np.deg2rad(np.linspace(-15.0, 15.0, 16))
-    az = np.deg2rad(np.arange(0.0, 360.0, 0.4))
-    el, az = np.meshgrid(el, az)
-    d = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], -1)
-    d = d.reshape(-1, 3)
-    o = np.array([ROBOT_XY[0], ROBOT_XY[1], SENSOR_Z])
-    t = np.full(len(d), np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for axis, (lo, hi) in enumerate([ROOM[:2], ROOM[2:], (0.0, 2.5)]):
-            s = np.where(d[:, axis] > 0, (hi - o[axis]) / d[:, axis], (lo - o[axis]) / d[:, axis])
-            t = np.minimum(t, np.where(np.isfinite(s) & (s > 0), s, np.inf))
-    return d * t[:, None]
-
-
 def pillar_points(x, y):
     """A 6 cm pillar from 0.2 to 1.2 m high at map (x, y), in the sensor frame."""
     g = np.arange(-0.03, 0.031, 0.015)
     z = np.arange(0.2, 1.2, 0.05)
     px, py, pz = np.meshgrid(g + x - ROBOT_XY[0], g + y - ROBOT_XY[1], z - SENSOR_Z)
     return np.stack([px.ravel(), py.ravel(), pz.ravel()], 1)
-
-
-def transform(parent, child, x, y, z):
-    t = TransformStamped()
-    t.header.frame_id = parent
-    t.child_frame_id = child
-    t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = x, y, z
-    t.transform.rotation.w = 1.0
-    return t
 
 
 class OccupancyMapUpdates(unittest.TestCase):
@@ -77,7 +53,7 @@ class OccupancyMapUpdates(unittest.TestCase):
         tfb.sendTransform([transform("map", "base_link", ROBOT_XY[0], ROBOT_XY[1], 0.0),
                            transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z)])
         pub = rospy.Publisher("velodyne_points", point_cloud2.PointCloud2, queue_size=2)
-        room = room_points()
+        room = box_room_points(ROOM, ROBOT_XY, SENSOR_Z, 0.4)
         rospy.sleep(1.0)
         t0 = time.monotonic()
         while time.monotonic() - t0 < 8.0 and not rospy.is_shutdown():

@@ -10,7 +10,6 @@ transform was TF_OLD_DATA and every later cloud was dropped; the wider room the 
 must be mapped. Then the clock itself jumps back by ~100 s (a restarted simulator) with another
 room, which must be mapped too.
 """
-import math
 import struct
 import threading
 import time
@@ -20,8 +19,9 @@ import numpy as np
 import rospy
 import rostest
 import tf2_ros
-from geometry_msgs.msg import Pose2D, TransformStamped
+from geometry_msgs.msg import Pose2D
 from nav_msgs.msg import OccupancyGrid
+from ros_test_helpers import box_room_points, transform, value_at, wait_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs import point_cloud2
 from sensor_msgs.msg import PointCloud2, PointField
@@ -36,20 +36,6 @@ ROOM_C = (-1.985, 5.015, -1.485, 2.515)  # after the stamps jump: east wall at x
 ROOM_B = (-1.985, 6.015, -1.485, 2.515)  # after the clock jumps: east wall at x = 6.015
 T0_S, T_JUMP_S = 100.0, 10.0
 STAMP_JUMP_S = 60.0  # the data's stamps jump back by this while the clock runs on
-
-
-def room_points(room):
-    el = np.deg2rad(np.linspace(-15.0, 15.0, 16))
-    az = np.deg2rad(np.arange(0.0, 360.0, 0.4))
-    el, az = np.meshgrid(el, az)
-    d = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], -1).reshape(-1, 3)
-    o = np.array([ROBOT_XY[0], ROBOT_XY[1], SENSOR_Z])
-    t = np.full(len(d), np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for axis, (lo, hi) in enumerate([room[:2], room[2:], (0.0, 2.5)]):
-            s = np.where(d[:, axis] > 0, (hi - o[axis]) / d[:, axis], (lo - o[axis]) / d[:, axis])
-            t = np.minimum(t, np.where(np.isfinite(s) & (s > 0), s, np.inf))
-    return (d * t[:, None]).tolist()
 
 
 def malformed_clouds():
@@ -67,15 +53,6 @@ def malformed_clouds():
                       row_step=120, data=struct.pack("30f", *range(30)), is_dense=True)
     yield PointCloud2(header=h, height=1, width=10, fields=xyz, is_bigendian=True, point_step=12,
                       row_step=120, data=struct.pack(">30f", *range(30)), is_dense=True)
-
-
-def value_at(grid, x, y):
-    info = grid.info
-    cx = int(math.floor((x - info.origin.position.x) / info.resolution))
-    cy = int(math.floor((y - info.origin.position.y) / info.resolution))
-    if not (0 <= cx < info.width and 0 <= cy < info.height):
-        return None
-    return grid.data[cy * info.width + cx]
 
 
 def east_wall_share(grid, x):
@@ -98,8 +75,10 @@ class OccupancyMapperFaults(unittest.TestCase):
         cls.cloud_pub = rospy.Publisher("velodyne_points", PointCloud2, queue_size=10)
         cls.tf_pub = tf2_ros.TransformBroadcaster()
         cls.static = tf2_ros.StaticTransformBroadcaster()
-        cls.static.sendTransform(cls.transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z, 0.0))
-        cls.clouds = {room: room_points(room) for room in (ROOM_A, ROOM_B, ROOM_C)}
+        cls.static.sendTransform(transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z,
+                                           rospy.Time.from_sec(0.0)))
+        cls.clouds = {room: box_room_points(room, ROBOT_XY, SENSOR_Z, 0.4).tolist()
+                      for room in (ROOM_A, ROOM_B, ROOM_C)}
         cls.grids = {"map": [], "map_node": []}
         cls.subs = [rospy.Subscriber(topic, OccupancyGrid, cls.grids[topic].append)
                     for topic in cls.grids]
@@ -110,16 +89,6 @@ class OccupancyMapperFaults(unittest.TestCase):
     def tearDownClass(cls):
         cls.stop = True
         cls.thread.join(2.0)
-
-    @staticmethod
-    def transform(parent, child, x, y, z, stamp_s):
-        t = TransformStamped()
-        t.header.stamp = rospy.Time.from_sec(stamp_s)
-        t.header.frame_id = parent
-        t.child_frame_id = child
-        t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = x, y, z
-        t.transform.rotation.w = 1.0
-        return t
 
     @classmethod
     def run_clock(cls):
@@ -134,7 +103,8 @@ class OccupancyMapperFaults(unittest.TestCase):
             tick += 1
             if tick % 2 == 0:
                 cls.tf_pub.sendTransform(
-                    cls.transform("map", "base_link", ROBOT_XY[0], ROBOT_XY[1], 0.0, stamp_s))
+                    transform("map", "base_link", ROBOT_XY[0], ROBOT_XY[1], 0.0,
+                              rospy.Time.from_sec(stamp_s)))
                 if send:
                     header = Header(frame_id="velodyne", stamp=rospy.Time.from_sec(stamp_s))
                     cloud = point_cloud2.create_cloud_xyz32(header, cls.clouds[room])
@@ -142,12 +112,8 @@ class OccupancyMapperFaults(unittest.TestCase):
             time.sleep(0.025)
 
     def wait_for(self, predicate, timeout_s, what):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            if predicate():
-                return
-            time.sleep(0.1)
-        self.fail(f"timed out after {timeout_s} s waiting for {what}")
+        if not wait_until(predicate, timeout_s, period_s=0.1):
+            self.fail(f"timed out after {timeout_s} s waiting for {what}")
 
     def topics(self):
         return ["map", "map_node"] if self.nodelets else ["map_node"]

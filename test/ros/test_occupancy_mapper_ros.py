@@ -14,8 +14,8 @@ import numpy as np
 import rospy
 import rostest
 import tf2_ros
-from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import OccupancyGrid
+from ros_test_helpers import box_room_points, transform, value_at
 from sensor_msgs import point_cloud2
 from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
@@ -30,28 +30,8 @@ BODY_POINTS = [(0.2, 0.1, -0.3), (-0.25, -0.2, -0.35)]  # inside the body box (s
 
 def room_points():
     """Sensor-frame points: 16 rings x 1800 azimuths meeting walls/floor, body points, NaNs."""
-    el = np.deg2rad(np.linspace(-15.0, 15.0, 16))
-    az = np.deg2rad(np.arange(0.0, 360.0, 0.2))
-    el, az = np.meshgrid(el, az)
-    d = np.stack([np.cos(el) * np.cos(az), np.cos(el) * np.sin(az), np.sin(el)], -1)
-    d = d.reshape(-1, 3)
-    o = np.array([ROBOT_XY[0], ROBOT_XY[1], SENSOR_Z])
-    t = np.full(len(d), np.inf)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for axis, (lo, hi) in enumerate([ROOM[:2], ROOM[2:], (0.0, 2.5)]):
-            s = np.where(d[:, axis] > 0, (hi - o[axis]) / d[:, axis], (lo - o[axis]) / d[:, axis])
-            t = np.minimum(t, np.where(np.isfinite(s) & (s > 0), s, np.inf))
-    pts = (d * t[:, None]).tolist() + [list(p) for p in BODY_POINTS]
+    pts = box_room_points(ROOM, ROBOT_XY, SENSOR_Z, 0.2).tolist() + [list(p) for p in BODY_POINTS]
     return pts + [[math.nan, 0.0, 0.0], [1.0, math.nan, math.nan]]
-
-
-def value_at(grid: OccupancyGrid, x, y):
-    info = grid.info
-    cx = int(math.floor((x - info.origin.position.x) / info.resolution))
-    cy = int(math.floor((y - info.origin.position.y) / info.resolution))
-    if not (0 <= cx < info.width and 0 <= cy < info.height):
-        return None
-    return grid.data[cy * info.width + cx]
 
 
 class OccupancyMapperWiring(unittest.TestCase):
@@ -65,24 +45,14 @@ class OccupancyMapperWiring(unittest.TestCase):
         rospy.sleep(1.0)  # clouds without tf: queued by the mappers' tf filters
         cls.tf_broadcaster.sendTransform(
             [
-                cls.transform("map", "base_link", ROBOT_XY[0], ROBOT_XY[1], 0.0),
-                cls.transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z),
+                transform("map", "base_link", ROBOT_XY[0], ROBOT_XY[1], 0.0, rospy.Time(0)),
+                transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z, rospy.Time(0)),
             ]
         )
 
     @classmethod
     def tearDownClass(cls):
         cls.cloud_timer.shutdown()
-
-    @staticmethod
-    def transform(parent, child, x, y, z):
-        t = TransformStamped()
-        t.header.stamp = rospy.Time(0)
-        t.header.frame_id = parent
-        t.child_frame_id = child
-        t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = x, y, z
-        t.transform.rotation.w = 1.0
-        return t
 
     @classmethod
     def publish_cloud(cls, _event):

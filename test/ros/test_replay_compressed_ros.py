@@ -16,9 +16,7 @@ features. Stated tolerance: |coverage(B) - coverage(A)| <= 0.05, and at least ha
 fused (the rest are dropped while the extractor is busy, and counted).
 """
 import json
-import os
 import shutil
-import subprocess
 import tempfile
 import unittest
 from pathlib import Path
@@ -26,25 +24,16 @@ from pathlib import Path
 import rospy
 import rostest
 import torch
+from ros_test_helpers import REPLAY_DRIVE, replay, replay_sim_config
 
 from segue.perception import dinov2 as d2
 from segue.perception.heads import make_bn_conv_head, save_head_checkpoint
 from segue.ros.sim_bag import record_sim_bag
 from segue.sim.embedded import embedded_world
-from segue.sim.sensors import CameraConfig, LidarConfig
-from segue.sim.simulator import SimConfig
 
 COVERAGE_TOLERANCE = 0.05
 MIN_FUSED_FRACTION = 0.5
-COMMANDS = [(8.0, 0.0, 0.8), (4.0, 0.4, 0.0), (4.0, 0.0, -0.8)]  # (s, m/s, rad/s)
 INPUT_SIZE_PX = 126
-
-
-def replay(bag: Path, out: Path, *args: str) -> str:
-    proc = subprocess.run(
-        ["roslaunch", "--wait", "segue", "replay.launch", f"bag:={bag}", f"output_dir:={out}",
-         *args], env=dict(os.environ), timeout=420, capture_output=True, text=True)
-    return proc.stdout[-4000:] + proc.stderr[-4000:]
 
 
 class ReplayCompressedDinov2(unittest.TestCase):
@@ -52,10 +41,9 @@ class ReplayCompressedDinov2(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("replay_compressed_test", anonymous=True)
         cls.tmp = Path(tempfile.mkdtemp(prefix="segue_replay_zed_"))
-        config = SimConfig(lidar=LidarConfig(azimuth_resolution_deg=0.4),
-                           camera=CameraConfig(width=320, height=180))
-        cls.raw = record_sim_bag(cls.tmp / "raw.bag", embedded_world(), COMMANDS, config)
-        cls.zed = record_sim_bag(cls.tmp / "zed.bag", embedded_world(), COMMANDS, config,
+        config = replay_sim_config()
+        cls.raw = record_sim_bag(cls.tmp / "raw.bag", embedded_world(), REPLAY_DRIVE, config)
+        cls.zed = record_sim_bag(cls.tmp / "zed.bag", embedded_world(), REPLAY_DRIVE, config,
                                  image_transport="compressed", depth_transport="compressedDepth",
                                  labels=False)
         torch.manual_seed(0)
@@ -82,12 +70,12 @@ class ReplayCompressedDinov2(unittest.TestCase):
 
     def test_dinov2_replay_of_compressed_bag_matches_simulated_geometry(self):
         out_a, out_b = self.tmp / "map_simulated", self.tmp / "map_dinov2"
-        log_a = replay(self.raw.path, out_a)
+        log_a = replay(self.raw.path, out_a, timeout_s=420)
         log_b = replay(self.zed.path, out_b, "extractor:=dinov2", f"dinov2_weights:={self.weights}",
                        f"dinov2_head:={self.head}", f"dinov2_input_size:={INPUT_SIZE_PX}",
                        "dinov2_weights_sha256:=" + d2.file_sha256(self.weights),
                        "image_transport:=compressed", "depth_transport:=compressedDepth",
-                       "rate:=0.15", "delay_s:=25")
+                       "rate:=0.15", "delay_s:=25", timeout_s=420)
         for out, log in ((out_a, log_a), (out_b, log_b)):
             for name in ("semantic_map.npz", "semantic_map_occupancy.yaml", "map_metrics.json"):
                 self.assertTrue((out / name).is_file(), f"{out / name} not written:\n{log}")

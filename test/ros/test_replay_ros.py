@@ -12,9 +12,7 @@ with the same configs (config/semantic_mapper.yaml). Stated tolerances: coverage
 (absolute), occupancy known-cell agreement at least 98 %.
 """
 import json
-import os
 import shutil
-import subprocess
 import tempfile
 import unittest
 from pathlib import Path
@@ -25,6 +23,7 @@ import rospkg
 import rospy
 import rostest
 import yaml
+from ros_test_helpers import REPLAY_DRIVE, replay, replay_sim_config
 
 from segue.core import OccupancyMapper, OccupancyMapperConfig
 from segue.frames import CameraFrame
@@ -37,13 +36,10 @@ from segue.ros.params import load_config
 from segue.ros.semantic_mapper_node import SemanticMapperNodeConfig, build_extractor
 from segue.ros.sim_bag import record_sim_bag
 from segue.sim.embedded import embedded_world
-from segue.sim.sensors import CameraConfig, LidarConfig
-from segue.sim.simulator import SimConfig
 from segue.transforms import invert
 
 COVERAGE_TOLERANCE = 0.03
 KNOWN_AGREEMENT = 0.98
-COMMANDS = [(8.0, 0.0, 0.8), (4.0, 0.4, 0.0), (4.0, 0.0, -0.8)]  # (s, m/s, rad/s)
 
 
 def node_config() -> SemanticMapperNodeConfig:
@@ -117,9 +113,8 @@ class ReplayMatchesInProcess(unittest.TestCase):
     def setUpClass(cls):
         rospy.init_node("replay_test", anonymous=True)
         cls.tmp = Path(tempfile.mkdtemp(prefix="segue_replay_"))
-        config = SimConfig(lidar=LidarConfig(azimuth_resolution_deg=0.4),
-                           camera=CameraConfig(width=320, height=180))
-        cls.info = record_sim_bag(cls.tmp / "sim.bag", embedded_world(), COMMANDS, config)
+        cls.info = record_sim_bag(cls.tmp / "sim.bag", embedded_world(), REPLAY_DRIVE,
+                                  replay_sim_config())
 
     @classmethod
     def tearDownClass(cls):
@@ -130,11 +125,7 @@ class ReplayMatchesInProcess(unittest.TestCase):
         self.assertGreater(info.clouds, 150)
         self.assertGreater(info.frames, 75)
         out = self.tmp / "map"
-        env = dict(os.environ)
-        proc = subprocess.run(
-            ["roslaunch", "--wait", "segue", "replay.launch", f"bag:={info.path}",
-             f"output_dir:={out}"], env=env, timeout=240, capture_output=True, text=True)
-        log = proc.stdout[-4000:] + proc.stderr[-4000:]
+        log = replay(info.path, out, timeout_s=240)
         for name in ("semantic_map.npz", "semantic_map.json", "semantic_map_occupancy.pgm",
                      "semantic_map_occupancy.yaml", "semantic_map_classes.png",
                      "map_metrics.json"):

@@ -25,9 +25,9 @@ import numpy as np
 import rosgraph
 import rospy
 import rostest
-import tf2_ros
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
+from ros_test_helpers import tf_buffer, wait_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, PointCloud2
 
@@ -36,22 +36,11 @@ from segue.ros import conversions as cv
 WALL_S = 30.0
 
 
-def wait_until(cond, timeout_s=WALL_S, period_s=0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and not rospy.is_shutdown():
-        value = cond()
-        if value:
-            return value
-        time.sleep(period_s)
-    return cond()
-
-
 class SimMoveBaseInterface(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         rospy.init_node("sim_move_base_interface")
-        cls.tf = tf2_ros.Buffer(cache_time=rospy.Duration(30.0))
-        cls.tf_listener = tf2_ros.TransformListener(cls.tf)
+        cls.tf, cls.tf_listener = tf_buffer()
         cls.odom = []
         # what move_base subscribes to (remapped as jackal.launch / sim_explore.launch do)
         cls.odom_sub = rospy.Subscriber("odometry/filtered", Odometry, cls.odom.append)
@@ -62,7 +51,7 @@ class SimMoveBaseInterface(unittest.TestCase):
 
     def test_1_time_starts_without_move_base_status(self):
         c = rospy.wait_for_message("/clock", Clock, timeout=WALL_S).clock
-        self.assertTrue(wait_until(lambda: rospy.Time.now() > c + rospy.Duration(1.0)),
+        self.assertTrue(wait_until(lambda: rospy.Time.now() > c + rospy.Duration(1.0), WALL_S),
                         "/clock does not advance: the sim waits for move_base/status")
 
     def test_2_no_move_base_topics_from_the_sim(self):
@@ -82,7 +71,7 @@ class SimMoveBaseInterface(unittest.TestCase):
         for parent, child in [("map", "odom"), ("odom", "base_link"), ("base_link", "velodyne")]:
             self.assertTrue(wait_until(lambda p=parent, c=child: self.tf.can_transform(
                 p, c, rospy.Time(0)), 10.0), f"no tf {parent} -> {child}")
-        self.assertTrue(wait_until(lambda: len(self.odom) > 5))
+        self.assertTrue(wait_until(lambda: len(self.odom) > 5, WALL_S))
         o = self.odom[-1]
         self.assertEqual((o.header.frame_id, o.child_frame_id), ("odom", "base_link"))
         # the odometry pose is tf's odom -> base_link at the message's stamp
@@ -96,7 +85,7 @@ class SimMoveBaseInterface(unittest.TestCase):
                                               cloud.header.stamp, rospy.Duration(2.0)))
 
     def test_4_cmd_vel_moves_the_base_and_odometry_reports_it(self):
-        self.assertTrue(wait_until(lambda: len(self.odom) > 0))
+        self.assertTrue(wait_until(lambda: len(self.odom) > 0, WALL_S))
         c0 = rospy.Time.now()
         cmd = Twist()
         cmd.angular.z = 0.5

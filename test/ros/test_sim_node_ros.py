@@ -14,11 +14,11 @@ import actionlib
 import numpy as np
 import rospy
 import rostest
-import tf2_ros
 from actionlib_msgs.msg import GoalStatus
 from geometry_msgs.msg import Twist
 from move_base_msgs.msg import MoveBaseAction, MoveBaseGoal
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
+from ros_test_helpers import tf_buffer, wait_until
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 
@@ -30,22 +30,11 @@ from segue.sim.embedded import SPAWN_POSE
 WALL_S = 40.0  # wall-clock patience for any one condition [s]
 
 
-def wait_until(cond, timeout_s=WALL_S, period_s=0.05):
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline and not rospy.is_shutdown():
-        value = cond()
-        if value:
-            return value
-        time.sleep(period_s)
-    return cond()
-
-
 class SimNodeWiring(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         rospy.init_node("sim_node_wiring")
-        cls.tf = tf2_ros.Buffer(cache_time=rospy.Duration(30.0))
-        cls.tf_listener = tf2_ros.TransformListener(cls.tf)
+        cls.tf, cls.tf_listener = tf_buffer()
         cls.nav = ActionlibNavigationClient("move_base")
         cls.plans = []
         cls.plan_sub = rospy.Subscriber("move_base/NavfnROS/plan", Path, cls.plans.append)
@@ -97,7 +86,8 @@ class SimNodeWiring(unittest.TestCase):
 
     def test_2_tf_clock_odometry(self):
         c0 = rospy.wait_for_message("/clock", Clock, timeout=WALL_S).clock
-        c1 = wait_until(lambda: (rospy.Time.now() > c0 + rospy.Duration(2.0)) and rospy.Time.now())
+        c1 = wait_until(lambda: (rospy.Time.now() > c0 + rospy.Duration(2.0)) and rospy.Time.now(),
+                        WALL_S)
         self.assertTrue(c1, "/clock does not advance")
         # REP-105 chain and static mounts
         for parent, child in [("map", "odom"), ("odom", "base_link"), ("base_link", "velodyne"),
@@ -137,7 +127,8 @@ class SimNodeWiring(unittest.TestCase):
         goal.target_pose.pose = cv.pose2d_to_pose(0.8, 0.0, 0.0)
         x0, y0, yaw0 = self.robot_pose()
         client.send_goal(goal)
-        wait_until(lambda: client.get_state() not in (GoalStatus.PENDING, GoalStatus.ACTIVE))
+        wait_until(lambda: client.get_state() not in (GoalStatus.PENDING, GoalStatus.ACTIVE),
+                   WALL_S)
         self.assertEqual(client.get_state(), GoalStatus.SUCCEEDED, client.get_goal_status_text())
         x, y, _ = self.robot_pose()
         self.assertLess(math.hypot(x - (x0 + 0.8 * math.cos(yaw0)),
@@ -151,19 +142,19 @@ class SimNodeWiring(unittest.TestCase):
         first.target_pose.pose = cv.pose2d_to_pose(-3.0, 1.2, 0.0)
         states = []
         client.send_goal(first, done_cb=lambda s, r: states.append(s))
-        self.assertTrue(wait_until(lambda: client.get_state() == GoalStatus.ACTIVE))
+        self.assertTrue(wait_until(lambda: client.get_state() == GoalStatus.ACTIVE, WALL_S))
         # a second client's goal preempts the first (move_base's SimpleActionServer semantics)
         self.nav.send(Pose2D(-2.5, 2.8, 0.0))
-        self.assertTrue(wait_until(lambda: states), "first goal never finished")
+        self.assertTrue(wait_until(lambda: states, WALL_S), "first goal never finished")
         self.assertEqual(states[0], GoalStatus.PREEMPTED)
-        self.assertTrue(wait_until(lambda: self.nav.state() == GoalState.ACTIVE))
+        self.assertTrue(wait_until(lambda: self.nav.state() == GoalState.ACTIVE, WALL_S))
         self.nav.cancel()
-        self.assertTrue(wait_until(lambda: self.nav.state().is_terminal))
+        self.assertTrue(wait_until(lambda: self.nav.state().is_terminal, WALL_S))
         self.assertEqual(self.nav.state(), GoalState.PREEMPTED)
         # stopped: the robot stays where it is
         p0 = self.robot_pose()
         c0 = rospy.Time.now()
-        wait_until(lambda: rospy.Time.now() > c0 + rospy.Duration(2.0))
+        wait_until(lambda: rospy.Time.now() > c0 + rospy.Duration(2.0), WALL_S)
         p1 = self.robot_pose()
         self.assertLess(math.hypot(p1[0] - p0[0], p1[1] - p0[1]), 0.1)
 
@@ -177,7 +168,8 @@ class SimNodeWiring(unittest.TestCase):
         goal.target_pose.header.frame_id = "no_such_frame"
         goal.target_pose.pose = cv.pose2d_to_pose(0.0, 0.0, 0.0)
         client.send_goal(goal)
-        wait_until(lambda: client.get_state() not in (GoalStatus.PENDING, GoalStatus.ACTIVE))
+        wait_until(lambda: client.get_state() not in (GoalStatus.PENDING, GoalStatus.ACTIVE),
+                   WALL_S)
         self.assertEqual(client.get_state(), GoalStatus.REJECTED)
         self.assertIn("no_such_frame", client.get_goal_status_text())
 
@@ -194,10 +186,10 @@ class SimNodeWiring(unittest.TestCase):
         turned = abs(math.remainder(yaw - yaw0, 2 * math.pi))
         self.assertGreater(turned, 0.4)  # 0.5 rad/s for 2 s, less acceleration and latency
         # without cmd_vel the robot stops (cmd_vel_timeout_s)
-        wait_until(lambda: rospy.Time.now() > c0 + rospy.Duration(3.0))
+        wait_until(lambda: rospy.Time.now() > c0 + rospy.Duration(3.0), WALL_S)
         _, _, y1 = self.robot_pose()
         c1 = rospy.Time.now()
-        wait_until(lambda: rospy.Time.now() > c1 + rospy.Duration(2.0))
+        wait_until(lambda: rospy.Time.now() > c1 + rospy.Duration(2.0), WALL_S)
         _, _, y2 = self.robot_pose()
         self.assertLess(abs(math.remainder(y2 - y1, 2 * math.pi)), 0.02)
 

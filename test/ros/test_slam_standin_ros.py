@@ -8,13 +8,13 @@ the semantic mapper fusing throughout: frames fused, the score grid on the SLAM'
 coverage above COVERAGE_MIN, the resampling and the loop closure logged, no frame failing with
 an error, and segue's own occupancy mapper not publishing map (mapping:=external).
 """
-import time
 import unittest
 
 import rosgraph
 import rospy
 import rostest
 from nav_msgs.msg import OccupancyGrid
+from ros_test_helpers import wait_until
 from rosgraph_msgs.msg import Log
 
 from segue.msg import ExplorationStatus, MapMetrics, ScoreGrid
@@ -32,12 +32,7 @@ class SlamStandIn(unittest.TestCase):
         rospy.Subscriber("/rosout", Log, logs.append, queue_size=1000)
 
         def wait_for(cond, timeout_s):
-            deadline = time.monotonic() + timeout_s
-            while time.monotonic() < deadline and not rospy.is_shutdown():
-                if cond():
-                    return True
-                time.sleep(0.2)
-            return cond()
+            return wait_until(cond, timeout_s, period_s=0.2)
 
         # map comes from the stand-in only
         m = rospy.wait_for_message("map", OccupancyGrid, timeout=120.0)
