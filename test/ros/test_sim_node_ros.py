@@ -175,6 +175,8 @@ class SimNodeWiring(unittest.TestCase):
 
     def test_6_cmd_vel_drives_the_robot(self):
         pub = rospy.Publisher("cmd_vel", Twist, queue_size=1)
+        # the 2 s of sim time below are 0.5 s of wall time at the sim's 4x cap: connect first
+        wait_until(lambda: pub.get_num_connections() > 0, WALL_S)
         x0, y0, yaw0 = self.robot_pose()
         c0 = rospy.Time.now()
         cmd = Twist()
