@@ -23,16 +23,25 @@ the closed square, in integers). They agree exactly (test_view_mask.py).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from segue.grid import OccupancyGrid
 
+if TYPE_CHECKING:  # annotations only: the reference needs no compiled core
+    from segue.core import ViewMaskConfig
+
+    #: a pose (x [m], y [m], yaw [rad]); an alias for annotations only (3.8 cannot subscript
+    #: collections.abc at run time)
+    Pose = Sequence[float]
+
 #: Range bounds are inclusive with this slack, in cells (as in the C++ core).
 RANGE_SLACK_CELLS = 1e-6
 
 
-def blocking_mask(occupancy: OccupancyGrid, config) -> np.ndarray:
+def blocking_mask(occupancy: OccupancyGrid, config: ViewMaskConfig) -> np.ndarray:
     """bool (H, W): cells that block rays under ``config`` (a ViewMaskConfig)."""
     v = occupancy.data.astype(np.int16)
     unknown = (v < 0) | (v > 100)
@@ -42,7 +51,7 @@ def blocking_mask(occupancy: OccupancyGrid, config) -> np.ndarray:
     return occupied | unknown
 
 
-def _origin(occupancy: OccupancyGrid, pose):
+def _origin(occupancy: OccupancyGrid, pose: Pose) -> tuple[int, int] | None:
     """The pose's cell (cx, cy), or None when it is off the map."""
     g = occupancy.geometry
     cx = math.floor((float(pose[0]) - g.origin_x_m) / g.resolution_m)
@@ -52,7 +61,7 @@ def _origin(occupancy: OccupancyGrid, pose):
     return cx, cy
 
 
-def _start(occupancy: OccupancyGrid, pose, config
+def _start(occupancy: OccupancyGrid, pose: Pose, config: ViewMaskConfig
            ) -> tuple[np.ndarray, np.ndarray, tuple[int, int] | None, int]:
     """What both implementations start from: (mask with the pose's own cell set when
     ``min_range_m`` is 0, blocking mask, the pose's cell or None when no cell can be visible
@@ -69,7 +78,7 @@ def _start(occupancy: OccupancyGrid, pose, config
     return mask, blocking, origin, reach
 
 
-def _in_view(dx: int, dy: int, yaw: float, config, resolution_m: float) -> bool:
+def _in_view(dx: int, dy: int, yaw: float, config: ViewMaskConfig, resolution_m: float) -> bool:
     """Whether a cell centre at integer offset (dx, dy) cells from the start is in the field of
     view."""
     d_cells = math.hypot(dx, dy)
@@ -83,7 +92,7 @@ def _in_view(dx: int, dy: int, yaw: float, config, resolution_m: float) -> bool:
     return abs(off) <= config.hfov_rad / 2
 
 
-def touched_cells(dx: int, dy: int) -> list:
+def touched_cells(dx: int, dy: int) -> list[tuple[int, int]]:
     """The cells (offsets from the start cell) whose closed square the segment from the start
     cell's centre to the centre of the cell at offset (dx, dy) touches, in order along it (cells
     touched at one vertex come in the order x-neighbour, y-neighbour, diagonal), both ends
@@ -117,7 +126,8 @@ def touched_cells(dx: int, dy: int) -> list:
     return cells
 
 
-def segment_reaches(blocks, start_cell, target) -> bool:
+def segment_reaches(blocks: Callable[[int, int], bool], start_cell: tuple[int, int],
+                    target: tuple[int, int]) -> bool:
     """Whether the segment from the centre of ``start_cell`` to the centre of ``target`` touches
     no blocking cell but the target itself. ``blocks(i, j)`` is True for cells that block."""
     ox, oy = start_cell
@@ -130,7 +140,8 @@ def segment_reaches(blocks, start_cell, target) -> bool:
     return True
 
 
-def view_mask_reference(occupancy: OccupancyGrid, pose, config) -> np.ndarray:
+def view_mask_reference(occupancy: OccupancyGrid, pose: Pose, config: ViewMaskConfig
+                        ) -> np.ndarray:
     """bool (H, W) view mask of ``pose = (x, y, yaw)``: one straight segment per cell."""
     g = occupancy.geometry
     mask, blocking, origin, reach = _start(occupancy, pose, config)
@@ -152,7 +163,8 @@ def view_mask_reference(occupancy: OccupancyGrid, pose, config) -> np.ndarray:
     return mask
 
 
-def view_mask_numpy(occupancy: OccupancyGrid, pose, config, chunk: int = 2048) -> np.ndarray:
+def view_mask_numpy(occupancy: OccupancyGrid, pose: Pose, config: ViewMaskConfig,
+                    chunk: int = 2048) -> np.ndarray:
     """:func:`view_mask_reference` by another route: every blocking cell near the pose is tested
     against every segment at once. In doubled coordinates from the start (the segment from (0, 0)
     to (2 dx, 2 dy)), the closed square of a cell at offset (bx, by) spans [2bx - 1, 2bx + 1] x
@@ -213,14 +225,18 @@ def score_from_mask(
     return mean, count, total
 
 
-def score_reference(occupancy, score_grid, converged, pose, config, min_visible_cells=1, **kw):
+def score_reference(occupancy: OccupancyGrid, score_grid: np.ndarray, converged: np.ndarray,
+                    pose: Pose, config: ViewMaskConfig, min_visible_cells: int = 1, **kw: Any
+                    ) -> tuple[float, int, float]:
     """Pose score from :func:`view_mask_reference`."""
     return score_from_mask(
         view_mask_reference(occupancy, pose, config, **kw), score_grid, converged, min_visible_cells
     )
 
 
-def score_numpy(occupancy, score_grid, converged, pose, config, min_visible_cells=1, **kw):
+def score_numpy(occupancy: OccupancyGrid, score_grid: np.ndarray, converged: np.ndarray,
+                pose: Pose, config: ViewMaskConfig, min_visible_cells: int = 1, **kw: Any
+                ) -> tuple[float, int, float]:
     """Pose score from :func:`view_mask_numpy`."""
     return score_from_mask(
         view_mask_numpy(occupancy, pose, config, **kw), score_grid, converged, min_visible_cells
