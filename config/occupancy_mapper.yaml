@@ -31,8 +31,8 @@ min_range_m: 0.0            # nearer points are dropped [m]
 max_range_m: 30.0           # rays are cut here: free space up to it, no obstacle [m] (VLP-16 indoors)
 obstacle_min_z_m: 0.10      # map z of the obstacle band's bottom: below = floor, clears only [m]
 obstacle_max_z_m: 1.80      # map z of the band's top: above = ceiling/overhang [m]
-clear_rays_above_band: true  # grid2d: rays to points above the band clear up to where they leave it
-clear_max_z_m: .inf         # grid2d: rays clear cells only where they are at most this high [m];
+clear_rays_above_band: true  # columns, grid2d: rays to points above the band clear up to where they leave it
+clear_max_z_m: .inf         # columns, grid2d: rays clear cells only where they are at most this high [m];
                             # .inf = the paper's projection, 0.45 = low-beam clearing (mapping.launch arg)
 prob_hit: 0.7               # occupancy probability of a hit
 prob_miss: 0.4              # occupancy probability of a miss
