@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "occupancy_backend.hpp"
+#include "segue/core/line_walk.hpp"
 
 namespace segue::occupancy_detail {
 
@@ -234,23 +235,13 @@ class ColumnsBackend final : public Backend {
       }
     }
     const double bin0 = members[0].bin0;
-    const double x1 = x0 + ux * len, y1 = y0 + uy * len;
-    int cx = static_cast<int>(std::floor(x0));
-    int cy = static_cast<int>(std::floor(y0));
-    const int ex = static_cast<int>(std::floor(x1));
-    const int ey = static_cast<int>(std::floor(y1));
-    const double dx = x1 - x0, dy = y1 - y0;
-    constexpr double kInf = std::numeric_limits<double>::infinity();
-    const int step_x = dx > 0.0 ? 1 : -1;
-    const int step_y = dy > 0.0 ? 1 : -1;
-    const double t_delta_x = dx != 0.0 ? std::abs(1.0 / dx) : kInf;
-    const double t_delta_y = dy != 0.0 ? std::abs(1.0 / dy) : kInf;
-    double t_max_x = dx > 0.0 ? (cx + 1 - x0) * t_delta_x : (dx < 0.0 ? (x0 - cx) * t_delta_x : kInf);
-    double t_max_y = dy > 0.0 ? (cy + 1 - y0) * t_delta_y : (dy < 0.0 ? (y0 - cy) * t_delta_y : kInf);
-    const int steps = std::abs(ex - cx) + std::abs(ey - cy);
+    GridWalk2D walk(x0, y0, x0 + ux * len, y0 + uy * len);
     std::size_t active = count;  // members[0 .. active) still reach past the current cell's entry
     double s_in = 0.0;           // distance along the line where the current cell is entered
     const double top = bins - 1;
+    auto cell = [&] {
+      return static_cast<std::size_t>(walk.cy()) * width + static_cast<std::size_t>(walk.cx());
+    };
     auto visit = [&](double s_out) {
       while (active > 0 && members[active - 1].len <= s_in) --active;
       if (active == 0) return;
@@ -262,8 +253,7 @@ class ColumnsBackend final : public Backend {
         if (hi < 0.0 || lo >= bins) return;  // the whole fan is below or above the band here
         const int b0 = static_cast<int>(std::min(std::max(lo, 0.0), top));
         const int b1 = static_cast<int>(std::min(std::max(hi, 0.0), top));
-        miss_mask(static_cast<std::size_t>(cy) * width + static_cast<std::size_t>(cx),
-                  (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0));
+        miss_mask(cell(), (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0));
         return;
       }
       std::uint64_t mask = 0;
@@ -280,21 +270,13 @@ class ColumnsBackend final : public Backend {
         const std::uint64_t range = (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0);
         mask |= valid ? range : 0u;
       }
-      miss_mask(static_cast<std::size_t>(cy) * width + static_cast<std::size_t>(cx), mask);
+      miss_mask(cell(), mask);
     };
-    for (int i = 0; i < steps; ++i) {
-      // Same stepping as walkLine2D: once one axis has arrived only the other moves.
-      const bool along_x = cy == ey || (cx != ex && t_max_x <= t_max_y);
-      const double s_out = std::min(along_x ? t_max_x : t_max_y, 1.0) * len;
+    for (int i = 0; i < walk.steps(); ++i) {
+      const double s_out = std::min(walk.exitT(), 1.0) * len;
       visit(s_out);
       s_in = s_out;
-      if (along_x) {
-        cx += step_x;
-        t_max_x += t_delta_x;
-      } else {
-        cy += step_y;
-        t_max_y += t_delta_y;
-      }
+      walk.step();
     }
     visit(len);  // the end cell (of the longest member; members that end in it leave it alone
                  // when they exclude their end)

@@ -14,8 +14,8 @@ import numpy as np
 import rospy
 import rostest
 import tf2_ros
-from geometry_msgs.msg import TransformStamped
 from nav_msgs.msg import OccupancyGrid
+from ros_test_helpers import transform
 from rosgraph_msgs.msg import Log
 from sensor_msgs import point_cloud2
 from std_msgs.msg import Header
@@ -77,9 +77,9 @@ class OccupancyMapperGround(unittest.TestCase):
         cls.log_sub = rospy.Subscriber("/rosout", Log, cls.logs.append, queue_size=100)
         static = tf2_ros.StaticTransformBroadcaster()
         static.sendTransform([
-            cls.transform("odom", "base_footprint", ROBOT_XY[0], ROBOT_XY[1], 0.0, rospy.Time(0)),
-            cls.transform("base_footprint", "base_link", 0.0, 0.0, 0.10, rospy.Time(0)),
-            cls.transform("base_link", "velodyne", 0.0, 0.0, SENSOR_HEIGHT - 0.10, rospy.Time(0)),
+            transform("odom", "base_footprint", ROBOT_XY[0], ROBOT_XY[1], 0.0, rospy.Time(0)),
+            transform("base_footprint", "base_link", 0.0, 0.0, 0.10, rospy.Time(0)),
+            transform("base_link", "velodyne", 0.0, 0.0, SENSOR_HEIGHT - 0.10, rospy.Time(0)),
         ])
         cls.tf_pub = tf2_ros.TransformBroadcaster()
         cls.cloud_pub = rospy.Publisher("velodyne_points", point_cloud2.PointCloud2, queue_size=2)
@@ -91,21 +91,11 @@ class OccupancyMapperGround(unittest.TestCase):
     def tearDownClass(cls):
         cls.timer.shutdown()
 
-    @staticmethod
-    def transform(parent, child, x, y, z, stamp):
-        t = TransformStamped()
-        t.header.stamp = stamp
-        t.header.frame_id = parent
-        t.child_frame_id = child
-        t.transform.translation.x, t.transform.translation.y, t.transform.translation.z = x, y, z
-        t.transform.rotation.w = 1.0
-        return t
-
     @classmethod
     def publish(cls, _event):
         """map -> odom (the drifted z) at 10 Hz, a cloud at 5 Hz stamped between two of them."""
         now = rospy.Time.now()
-        cls.tf_pub.sendTransform(cls.transform("map", "odom", 0.0, 0.0, DRIFT_Z, now))
+        cls.tf_pub.sendTransform(transform("map", "odom", 0.0, 0.0, DRIFT_Z, now))
         cls.tick += 1
         if cls.tick % 2 == 0:
             cls.cloud.header.stamp = now - rospy.Duration(0.05)
