@@ -497,6 +497,8 @@ def effective_config(cfg: EpisodeConfig, method: str) -> dict[str, Any]:
         "camera/hfov_deg": cfg.sim.camera.hfov_deg,
         "camera/rate_hz": cfg.sim.camera.rate_hz,
         "lidar/max_range_m": cfg.sim.lidar.max_range_m,
+        "occupancy/backend": occ.backend,
+        "occupancy/column_bin_height_m": occ.column_bin_height_m,
         "occupancy/max_range_m": occ.max_range_m,
         "occupancy/clear_rays_above_band": occ.clear_rays_above_band,
         "occupancy/clear_max_z_m": occ.clear_max_z_m,

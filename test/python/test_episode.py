@@ -54,9 +54,10 @@ def test_config_is_validated():
 @pytest.mark.skipif(os.environ.get("SEGUE_SLOW_TESTS") != "1",
                     reason="a 600 s episode (13 min of wall time here); SEGUE_SLOW_TESTS=1 runs it")
 @pytest.mark.xfail(strict=False,
-                   reason="known: after the merge of the paper configuration and the recalibrated "
-                          "sensor, SeGuE US ran into the 600 s budget here even with the gates "
-                          "(seed 0); see README, Known limitations")
+                   reason="known: with the paper configuration and the recalibrated sensor, SeGuE "
+                          "US ran into the budget here even with the gates (seed 0, 2D grid; with "
+                          "the voxel-column grid and tau alone it ended on the budget at coverage "
+                          "0.88); see README, Known limitations")
 def test_segue_us_covers_the_embedded_world_and_stops_on_its_own(world):
     # with the paper's configuration (tau alone) SeGuE US did not stop within 900 s here (seed 0:
     # budget, coverage 0.880 after 300 m; docs/exploration.md), so this test runs the package's

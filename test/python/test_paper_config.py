@@ -91,8 +91,11 @@ def test_episode_defaults_are_the_papers_setup():
     assert ep.occupancy == OccupancyMapperConfig() and ep.navigation_occupancy is None
     occ = ep.occupancy
     assert occ.max_range_m >= 30.0 and occ.clear_rays_above_band and math.isinf(occ.clear_max_z_m)
+    # the paper's grid: a 3D LiDAR map projected onto the ground plane (voxel columns)
+    assert occ.backend == "columns"
     assert low_beam_occupancy_config().clear_max_z_m == pytest.approx(0.45)
     eff = effective_config(ep, "segue-us")
+    assert eff["occupancy/backend"] == "columns"
     assert eff["tau"] == 0.05 and eff["min_visible_cells"] == 1
     assert eff["unobservable_after_visits"] == 0 and eff["uniform/num_samples"] == 200
     assert (eff["importance/iterations"], eff["importance/samples_per_iteration"]) == (2, 50)
