@@ -399,6 +399,15 @@ struct FeatureStore::Impl {
   std::vector<uint8_t> bad;
   // kCheckpoint: slots updated since the last checkpoint (each once).
   std::vector<int64_t> dirty_slots;
+
+  // The passes of integrate() that need only this scratch (defined below).
+  void assignCells(const FusionGrids& grids, const double* points, int64_t point_stride,
+                   int64_t num_points, const float* weights, FusionStats& st);
+  void accumulate(int64_t num_points, const void* features, bool features_f16,
+                  const float* logits, const float* weights, int n, int m);
+  void dropNonFiniteRows(int64_t num_points, const void* features, bool features_f16,
+                         const float* logits, const float* weights, int n, int m,
+                         FusionStats& st);
 };
 
 FeatureStore::FeatureStore(const FusionConfig& config, const float* head_weight,
@@ -526,33 +535,23 @@ struct SlotGridRestore {
 };
 }  // namespace
 
-FusionStats FeatureStore::integrate(const FusionGrids& grids, const double* points,
-                                    int64_t point_stride, int64_t num_points, const void* features,
-                                    bool features_f16, const float* logits, const float* weights) {
-  FusionStats st;
-  st.points_in = num_points;
-  if (num_points <= 0) return st;
-  const GridGeometry& g = grids.geometry;
-  g.checkValid();
-  if (!points || !features) throw std::invalid_argument("FeatureStore::integrate: null input");
-  if (point_stride < 2) throw std::invalid_argument("FeatureStore::integrate: point_stride < 2");
-  if (g.size() > 0 && (!grids.slot || !grids.score || !grids.converged))
-    throw std::invalid_argument("FeatureStore::integrate: null grid");
-  const int n = config_.feature_dim, m = config_.num_classes;
-  const int64_t ch = config_.chunk_cells;
-  Impl& im = *impl_;
-  const uint64_t stamp = ++im.call;
+// -- the passes of FeatureStore::integrate ------------------------------------------------------
 
-  // Pass 1: cell of every point; touched cells get a local id, parked in the slot grid as
-  // -(2 + local) for the duration of the call (SlotGridRestore puts the real slot back).
-  im.local.resize(num_points);
-  im.cell_index.clear();
-  im.prev_slot.clear();
-  im.final_slot.clear();
+//! Pass 1: the cell of every point; each touched cell gets a local id j (cell_index[j],
+//! prev_slot[j]), parked in the slot grid as -(2 + j) for the duration of the call
+//! (SlotGridRestore puts the real slot back). Points off the map or with a bad weight are dropped.
+void FeatureStore::Impl::assignCells(const FusionGrids& grids, const double* points,
+                                     int64_t point_stride, int64_t num_points,
+                                     const float* weights, FusionStats& st) {
+  const GridGeometry& g = grids.geometry;
+  local.resize(num_points);
+  cell_index.clear();
+  prev_slot.clear();
+  final_slot.clear();
   const double inv_res = 1.0 / g.resolution_m;
   for (int64_t i = 0; i < num_points; ++i) {
     const double x = points[i * point_stride], y = points[i * point_stride + 1];
-    im.local[i] = -1;
+    local[i] = -1;
     if (!std::isfinite(x) || !std::isfinite(y)) {
       ++st.dropped_nonfinite_point;
       continue;
@@ -570,142 +569,178 @@ FusionStats FeatureStore::integrate(const FusionGrids& grids, const double* poin
     const int64_t idx = static_cast<int64_t>(fy) * g.width + static_cast<int64_t>(fx);
     const int32_t v = grids.slot[idx];
     if (v <= -2) {
-      im.local[i] = -(v + 2);
+      local[i] = -(v + 2);
     } else {
-      const int32_t j = static_cast<int32_t>(im.cell_index.size());
-      im.cell_index.push_back(idx);
-      im.prev_slot.push_back(v);
+      const int32_t j = static_cast<int32_t>(cell_index.size());
+      cell_index.push_back(idx);
+      prev_slot.push_back(v);
       grids.slot[idx] = -(2 + j);
-      im.local[i] = j;
+      local[i] = j;
     }
   }
-  im.final_slot = im.prev_slot;
-  const std::size_t T = im.cell_index.size();
-  SlotGridRestore restore{grids.slot, im.cell_index, im.final_slot, T};
-  if (T == 0) return st;
+  final_slot = prev_slot;
+}
 
-  // Pass 2: accumulate.
-  im.fsum.assign(T * n, 0.0f);
-  if (logits) im.lsum.assign(T * m, 0.0f);
-  im.wsum.assign(T, 0.0f);
-  im.count.assign(T, 0);
-  accumulate_points(num_points, im.local.data(), weights, features, features_f16, logits, n, m,
-                    im.fsum.data(), logits ? im.lsum.data() : nullptr, im.wsum.data(),
-                    im.count.data());
+//! Pass 2: the weighted sums of the features (and logits) per touched cell.
+void FeatureStore::Impl::accumulate(int64_t num_points, const void* features, bool features_f16,
+                                    const float* logits, const float* weights, int n, int m) {
+  const std::size_t T = cell_index.size();
+  fsum.assign(T * n, 0.0f);
+  if (logits) lsum.assign(T * m, 0.0f);
+  wsum.assign(T, 0.0f);
+  count.assign(T, 0);
+  accumulate_points(num_points, local.data(), weights, features, features_f16, logits, n, m,
+                    fsum.data(), logits ? lsum.data() : nullptr, wsum.data(), count.data());
+}
 
-  // Non-finite features (rare): re-accumulate those cells without the bad rows; a cell whose sum
-  // still overflows is dropped whole. Stored data is never touched by bad input.
-  im.bad.assign(T, 0);
+//! Non-finite features (rare): the cells whose sums are not finite are re-accumulated without
+//! the bad rows; a cell whose sum still overflows is dropped whole. Stored data is never touched
+//! by bad input.
+void FeatureStore::Impl::dropNonFiniteRows(int64_t num_points, const void* features,
+                                           bool features_f16, const float* logits,
+                                           const float* weights, int n, int m, FusionStats& st) {
+  const std::size_t T = cell_index.size();
+  bad.assign(T, 0);
   bool any_bad = false;
   for (std::size_t j = 0; j < T; ++j) {
-    if (!rows_finite(&im.fsum[j * n], n, logits ? &im.lsum[j * m] : nullptr, m) ||
-        !std::isfinite(im.wsum[j])) {
-      im.bad[j] = 1;
+    if (!rows_finite(&fsum[j * n], n, logits ? &lsum[j * m] : nullptr, m) ||
+        !std::isfinite(wsum[j])) {
+      bad[j] = 1;
       any_bad = true;
     }
   }
-  if (any_bad) {
-    for (std::size_t j = 0; j < T; ++j) {
-      if (!im.bad[j]) continue;
-      std::fill(&im.fsum[j * n], &im.fsum[j * n] + n, 0.0f);
-      if (logits) std::fill(&im.lsum[j * m], &im.lsum[j * m] + m, 0.0f);
-      im.wsum[j] = 0.0f;
-      im.count[j] = 0;
+  if (!any_bad) return;
+  for (std::size_t j = 0; j < T; ++j) {
+    if (!bad[j]) continue;
+    std::fill(&fsum[j * n], &fsum[j * n] + n, 0.0f);
+    if (logits) std::fill(&lsum[j * m], &lsum[j * m] + m, 0.0f);
+    wsum[j] = 0.0f;
+    count[j] = 0;
+  }
+  for (int64_t i = 0; i < num_points; ++i) {
+    const int32_t j = local[i];
+    if (j < 0 || !bad[j]) continue;
+    if (!point_row_finite(i, features, features_f16, logits, n, m)) {
+      ++st.dropped_nonfinite_feature;
+      local[i] = -1;
+      continue;
     }
-    for (int64_t i = 0; i < num_points; ++i) {
-      const int32_t j = im.local[i];
-      if (j < 0 || !im.bad[j]) continue;
-      if (!point_row_finite(i, features, features_f16, logits, n, m)) {
-        ++st.dropped_nonfinite_feature;
-        im.local[i] = -1;
-        continue;
-      }
-      const int32_t lj = j;  // accumulate this single point into cell j
-      accumulate_points(1, &lj, weights ? weights + i : nullptr,
-                        features_f16 ? static_cast<const void*>(static_cast<const half*>(features) + i * n)
-                                     : static_cast<const void*>(static_cast<const float*>(features) + i * n),
-                        features_f16, logits ? logits + i * m : nullptr, n, m, im.fsum.data(),
-                        logits ? im.lsum.data() : nullptr, im.wsum.data(), im.count.data());
-    }
-    for (std::size_t j = 0; j < T; ++j) {
-      if (!im.bad[j]) continue;
-      if (!rows_finite(&im.fsum[j * n], n, logits ? &im.lsum[j * m] : nullptr, m) ||
-          !std::isfinite(im.wsum[j])) {
-        st.dropped_nonfinite_feature += im.count[j];
-        im.count[j] = 0;
-        im.wsum[j] = 0.0f;
-      }
+    const int32_t lj = j;  // accumulate this single point into cell j
+    accumulate_points(1, &lj, weights ? weights + i : nullptr,
+                      features_f16 ? static_cast<const void*>(static_cast<const half*>(features) + i * n)
+                                   : static_cast<const void*>(static_cast<const float*>(features) + i * n),
+                      features_f16, logits ? logits + i * m : nullptr, n, m, fsum.data(),
+                      logits ? lsum.data() : nullptr, wsum.data(), count.data());
+  }
+  for (std::size_t j = 0; j < T; ++j) {
+    if (!bad[j]) continue;
+    if (!rows_finite(&fsum[j * n], n, logits ? &lsum[j * m] : nullptr, m) ||
+        !std::isfinite(wsum[j])) {
+      st.dropped_nonfinite_feature += count[j];
+      count[j] = 0;
+      wsum[j] = 0.0f;
     }
   }
+}
 
-  // Pass 3: update every touched cell.
+//! Pass 3, one touched cell j: blend its sums into the stored feature (a new slot for a new
+//! cell), its logits (from the cache, the sums, or the head), the score and the convergence test.
+void FeatureStore::updateCell(std::size_t j, const FusionGrids& grids, const float* logits,
+                              uint64_t stamp, FusionStats& st) {
+  Impl& im = *impl_;
+  const GridGeometry& g = grids.geometry;
+  const int n = config_.feature_dim, m = config_.num_classes;
+  const int64_t ch = config_.chunk_cells;
+  int64_t slot = im.prev_slot[j];
+  const bool is_new = slot < 0;
+  Chunk* c;
+  if (is_new) {
+    c = &newSlot(&slot);
+    const int64_t o = slot % ch;
+    c->gx[o] = static_cast<int32_t>(im.cell_index[j] % g.width) + grids.origin_gx;
+    c->gy[o] = static_cast<int32_t>(im.cell_index[j] / g.width) + grids.origin_gy;
+    im.final_slot[j] = slot;
+    ++st.cells_new;
+  } else {
+    c = chunks_[slot / ch].get();
+  }
+  const int64_t o = slot % ch;
+  const float w_old = c->weight[o];
+  const float w_new = w_old + im.wsum[j];
+  const float a = w_old / w_new, b = 1.0f / w_new;
+  blend_feature(&c->feat[o * n], &im.fsum[j * n], a, b, n, im.x_old.data(), im.x_new.data());
+
+  float* l_new = im.l_new.data();
+  if (logits) {
+    const int32_t cached = c->cache[o];
+    if (w_old <= 0.0f) {
+      blend_logits(&im.lsum[j * m], &im.lsum[j * m], 0.0f, b, m, l_new);
+    } else if (cached >= 0) {
+      blend_logits(&im.logits[static_cast<std::size_t>(cached) * m], &im.lsum[j * m], a, b, m, l_new);
+    } else {
+      ++st.logit_cache_misses;
+      apply_head(head_weight_.data(), head_bias_.data(), im.x_old.data(), n, m, im.l_old.data());
+      blend_logits(im.l_old.data(), &im.lsum[j * m], a, b, m, l_new);
+    }
+  } else {
+    apply_head(head_weight_.data(), head_bias_.data(), im.x_new.data(), n, m, l_new);
+  }
+  const int32_t e = cacheEntryFor(slot, stamp);
+  c = chunks_[slot / ch].get();
+  std::memcpy(&im.logits[static_cast<std::size_t>(e) * m], l_new, sizeof(float) * m);
+
+  int cls = -1;
+  const float s1 = entropy_kernel(l_new, m, &cls);
+  const float s0 = c->score[o];
+  uint8_t conv = c->conv[o];
+  if (config_.convergence_test == ConvergenceTest::kCheckpoint) {
+    if (!c->dirty[o]) {
+      c->dirty[o] = 1;
+      im.dirty_slots.push_back(slot);
+    }
+  } else if (!is_new && !conv && s0 < static_cast<float>(config_.convergence_ratio) * s1) {
+    conv = 1;
+    ++st.cells_converged;
+  }
+  c->weight[o] = w_new;
+  c->score[o] = s1;
+  c->cls[o] = static_cast<int16_t>(cls);
+  c->conv[o] = conv;
+  grids.score[im.cell_index[j]] = s1;
+  grids.converged[im.cell_index[j]] = conv;
+  ++st.cells_touched;
+  st.points_fused += im.count[j];
+}
+
+FusionStats FeatureStore::integrate(const FusionGrids& grids, const double* points,
+                                    int64_t point_stride, int64_t num_points, const void* features,
+                                    bool features_f16, const float* logits, const float* weights) {
+  FusionStats st;
+  st.points_in = num_points;
+  if (num_points <= 0) return st;
+  grids.geometry.checkValid();
+  if (!points || !features) throw std::invalid_argument("FeatureStore::integrate: null input");
+  if (point_stride < 2) throw std::invalid_argument("FeatureStore::integrate: point_stride < 2");
+  if (grids.geometry.size() > 0 && (!grids.slot || !grids.score || !grids.converged))
+    throw std::invalid_argument("FeatureStore::integrate: null grid");
+  const int n = config_.feature_dim, m = config_.num_classes;
+  Impl& im = *impl_;
+  const uint64_t stamp = ++im.call;
+
+  im.assignCells(grids, points, point_stride, num_points, weights, st);
+  const std::size_t T = im.cell_index.size();
+  SlotGridRestore restore{grids.slot, im.cell_index, im.final_slot, T};
+  if (T == 0) return st;
+  im.accumulate(num_points, features, features_f16, logits, weights, n, m);
+  im.dropNonFiniteRows(num_points, features, features_f16, logits, weights, n, m, st);
+
   im.x_old.resize(n);
   im.x_new.resize(n);
   im.l_old.resize(m);
   im.l_new.resize(m);
-  const float ratio = static_cast<float>(config_.convergence_ratio);
-  const bool at_checkpoints = config_.convergence_test == ConvergenceTest::kCheckpoint;
   for (std::size_t j = 0; j < T; ++j) {
     if (im.count[j] == 0 || !(im.wsum[j] > 0.0f)) continue;  // everything dropped
-    int64_t slot = im.prev_slot[j];
-    const bool is_new = slot < 0;
-    Chunk* c;
-    if (is_new) {
-      c = &newSlot(&slot);
-      const int64_t o = slot % ch;
-      c->gx[o] = static_cast<int32_t>(im.cell_index[j] % g.width) + grids.origin_gx;
-      c->gy[o] = static_cast<int32_t>(im.cell_index[j] / g.width) + grids.origin_gy;
-      im.final_slot[j] = slot;
-      ++st.cells_new;
-    } else {
-      c = chunks_[slot / ch].get();
-    }
-    const int64_t o = slot % ch;
-    const float w_old = c->weight[o];
-    const float w_new = w_old + im.wsum[j];
-    const float a = w_old / w_new, b = 1.0f / w_new;
-    blend_feature(&c->feat[o * n], &im.fsum[j * n], a, b, n, im.x_old.data(), im.x_new.data());
-
-    float* l_new = im.l_new.data();
-    if (logits) {
-      const int32_t cached = c->cache[o];
-      if (w_old <= 0.0f) {
-        blend_logits(&im.lsum[j * m], &im.lsum[j * m], 0.0f, b, m, l_new);
-      } else if (cached >= 0) {
-        blend_logits(&im.logits[static_cast<std::size_t>(cached) * m], &im.lsum[j * m], a, b, m, l_new);
-      } else {
-        ++st.logit_cache_misses;
-        apply_head(head_weight_.data(), head_bias_.data(), im.x_old.data(), n, m, im.l_old.data());
-        blend_logits(im.l_old.data(), &im.lsum[j * m], a, b, m, l_new);
-      }
-    } else {
-      apply_head(head_weight_.data(), head_bias_.data(), im.x_new.data(), n, m, l_new);
-    }
-    const int32_t e = cacheEntryFor(slot, stamp);
-    c = chunks_[slot / ch].get();
-    std::memcpy(&im.logits[static_cast<std::size_t>(e) * m], l_new, sizeof(float) * m);
-
-    int cls = -1;
-    const float s1 = entropy_kernel(l_new, m, &cls);
-    const float s0 = c->score[o];
-    uint8_t conv = c->conv[o];
-    if (at_checkpoints) {
-      if (!c->dirty[o]) {
-        c->dirty[o] = 1;
-        im.dirty_slots.push_back(slot);
-      }
-    } else if (!is_new && !conv && s0 < ratio * s1) {
-      conv = 1;
-      ++st.cells_converged;
-    }
-    c->weight[o] = w_new;
-    c->score[o] = s1;
-    c->cls[o] = static_cast<int16_t>(cls);
-    c->conv[o] = conv;
-    grids.score[im.cell_index[j]] = s1;
-    grids.converged[im.cell_index[j]] = conv;
-    ++st.cells_touched;
-    st.points_fused += im.count[j];
+    updateCell(j, grids, logits, stamp, st);
   }
   return st;
 }

@@ -162,6 +162,9 @@ class FeatureStore {
   struct Impl;
   Chunk& newSlot(int64_t* slot);
   int32_t cacheEntryFor(int64_t slot, uint64_t stamp);
+  //! integrate()'s last pass for touched cell j (fusion.cpp).
+  void updateCell(std::size_t j, const FusionGrids& grids, const float* logits, uint64_t stamp,
+                  FusionStats& st);
   void recomputeLogits(int64_t slot, float* out) const;
 
   FusionConfig config_;
