@@ -57,31 +57,64 @@ Rasterizer::Rasterizer(const float* vertices_xyz, std::size_t num_vertices,
   }
 }
 
-void Rasterizer::render(const double T[16], const RasterCamera& cam, float* depth_m,
-                        std::int32_t* triangle, int num_threads) const {
-  cam.checkValid();
-  const int W = cam.width;
-  const int H = cam.height;
-  const std::size_t npix = static_cast<std::size_t>(W) * static_cast<std::size_t>(H);
-  const int threads = num_threads > 0 ? num_threads : omp_get_max_threads();
-  std::fill(depth_m, depth_m + npix, std::numeric_limits<float>::infinity());
-  std::fill(triangle, triangle + npix, -1);
+namespace {
 
-  // 1. vertices into the optical frame
-  const std::size_t nv = vertices_.size() / 3;
+//! Step 1 of render(): the vertices (x, y, z rows) in the optical frame (T: row-major 4x4).
+std::vector<Vec3> toOpticalFrame(const std::vector<float>& vertices, const double T[16]) {
+  const std::size_t nv = vertices.size() / 3;
   std::vector<Vec3> vc(nv);
   for (std::size_t i = 0; i < nv; ++i) {
-    const double x = vertices_[3 * i], y = vertices_[3 * i + 1], z = vertices_[3 * i + 2];
+    const double x = vertices[3 * i], y = vertices[3 * i + 1], z = vertices[3 * i + 2];
     vc[i] = {T[0] * x + T[1] * y + T[2] * z + T[3], T[4] * x + T[5] * y + T[6] * z + T[7],
              T[8] * x + T[9] * y + T[10] * z + T[11]};
   }
+  return vc;
+}
 
-  // 2. clip against the near plane, project, cull, and set up each screen triangle
+//! Step 2 for one screen triangle (corners idx of the clipped polygon u, v, 1/z): its pixel box,
+//! the plane of 1/z in screen space and a counter-clockwise winding; false when it covers no
+//! pixel centre or is edge-on.
+bool setupScreenTri(const double u[4], const double v[4], const double iz[4], const int idx[3],
+                    int W, int H, std::int32_t id, ScreenTri& s) {
+  for (int j = 0; j < 3; ++j) {
+    s.u[j] = u[idx[j]];
+    s.v[j] = v[idx[j]];
+  }
+  const double area = (s.u[1] - s.u[0]) * (s.v[2] - s.v[0]) - (s.u[2] - s.u[0]) * (s.v[1] - s.v[0]);
+  if (!(std::fabs(area) > 1e-12)) return false;  // edge-on (or NaN)
+  const double umin = std::min({s.u[0], s.u[1], s.u[2]});
+  const double umax = std::max({s.u[0], s.u[1], s.u[2]});
+  const double vmin = std::min({s.v[0], s.v[1], s.v[2]});
+  const double vmax = std::max({s.v[0], s.v[1], s.v[2]});
+  s.xmin = static_cast<int>(std::max(0.0, std::ceil(umin)));
+  s.xmax = static_cast<int>(std::min(W - 1.0, std::floor(umax)));
+  s.ymin = static_cast<int>(std::max(0.0, std::ceil(vmin)));
+  s.ymax = static_cast<int>(std::min(H - 1.0, std::floor(vmax)));
+  if (s.xmin > s.xmax || s.ymin > s.ymax) return false;
+  // 1/z is affine in screen space: solve iz = a*u + b*v + c through the three corners
+  const double z0 = iz[idx[0]], z1 = iz[idx[1]], z2 = iz[idx[2]];
+  s.a = ((z1 - z0) * (s.v[2] - s.v[0]) - (z2 - z0) * (s.v[1] - s.v[0])) / area;
+  s.b = ((z2 - z0) * (s.u[1] - s.u[0]) - (z1 - z0) * (s.u[2] - s.u[0])) / area;
+  s.c = z0 - s.a * s.u[0] - s.b * s.v[0];
+  if (area < 0) {  // make the winding counter-clockwise in (u, v) for the span test
+    std::swap(s.u[1], s.u[2]);
+    std::swap(s.v[1], s.v[2]);
+  }
+  s.id = id;
+  return true;
+}
+
+//! Step 2: clip every triangle against the near plane, project, cull, and set up the screen
+//! triangles.
+std::vector<ScreenTri> screenTriangles(const std::vector<Vec3>& vc,
+                                       const std::vector<std::uint32_t>& triangles,
+                                       const RasterCamera& cam) {
+  const std::size_t num_triangles = triangles.size() / 3;
   std::vector<ScreenTri> tris;
-  tris.reserve(numTriangles() / 2 + 16);
+  tris.reserve(num_triangles / 2 + 16);
   const double near = cam.near_m, far = cam.far_m;
-  for (std::size_t t = 0; t < numTriangles(); ++t) {
-    const Vec3 p[3] = {vc[triangles_[3 * t]], vc[triangles_[3 * t + 1]], vc[triangles_[3 * t + 2]]};
+  for (std::size_t t = 0; t < num_triangles; ++t) {
+    const Vec3 p[3] = {vc[triangles[3 * t]], vc[triangles[3 * t + 1]], vc[triangles[3 * t + 2]]};
     if (p[0].z < near && p[1].z < near && p[2].z < near) continue;
     if (p[0].z > far && p[1].z > far && p[2].z > far) continue;
     Vec3 poly[4];
@@ -96,79 +129,71 @@ void Rasterizer::render(const double T[16], const RasterCamera& cam, float* dept
     for (int k = 1; k + 1 < n; ++k) {
       const int idx[3] = {0, k, k + 1};
       ScreenTri s;
-      for (int j = 0; j < 3; ++j) {
-        s.u[j] = u[idx[j]];
-        s.v[j] = v[idx[j]];
-      }
-      const double area = (s.u[1] - s.u[0]) * (s.v[2] - s.v[0]) - (s.u[2] - s.u[0]) * (s.v[1] - s.v[0]);
-      if (!(std::fabs(area) > 1e-12)) continue;  // edge-on (or NaN)
-      const double umin = std::min({s.u[0], s.u[1], s.u[2]});
-      const double umax = std::max({s.u[0], s.u[1], s.u[2]});
-      const double vmin = std::min({s.v[0], s.v[1], s.v[2]});
-      const double vmax = std::max({s.v[0], s.v[1], s.v[2]});
-      s.xmin = static_cast<int>(std::max(0.0, std::ceil(umin)));
-      s.xmax = static_cast<int>(std::min(W - 1.0, std::floor(umax)));
-      s.ymin = static_cast<int>(std::max(0.0, std::ceil(vmin)));
-      s.ymax = static_cast<int>(std::min(H - 1.0, std::floor(vmax)));
-      if (s.xmin > s.xmax || s.ymin > s.ymax) continue;
-      // 1/z is affine in screen space: solve iz = a*u + b*v + c through the three corners
-      const double z0 = iz[idx[0]], z1 = iz[idx[1]], z2 = iz[idx[2]];
-      s.a = ((z1 - z0) * (s.v[2] - s.v[0]) - (z2 - z0) * (s.v[1] - s.v[0])) / area;
-      s.b = ((z2 - z0) * (s.u[1] - s.u[0]) - (z1 - z0) * (s.u[2] - s.u[0])) / area;
-      s.c = z0 - s.a * s.u[0] - s.b * s.v[0];
-      if (area < 0) {  // make the winding counter-clockwise in (u, v) for the span test
-        std::swap(s.u[1], s.u[2]);
-        std::swap(s.v[1], s.v[2]);
-      }
-      s.id = static_cast<std::int32_t>(t);
-      tris.push_back(s);
+      if (setupScreenTri(u, v, iz, idx, cam.width, cam.height, static_cast<std::int32_t>(t), s))
+        tris.push_back(s);
     }
   }
+  return tris;
+}
+
+//! Step 3 for one triangle and one row y: the z-buffer test of the pixels whose centres are
+//! inside (every edge function e_i(u) = A_i u + C_i >= 0, counter-clockwise winding).
+void rasterizeRow(const ScreenTri& s, int y, double* zrow, std::int32_t* trow) {
+  double lo = s.xmin, hi = s.xmax;
+  for (int e = 0; e < 3; ++e) {
+    const int f = (e + 1) % 3;
+    // e(u, v) = (u_f - u_e) * (v - v_e) - (v_f - v_e) * (u - u_e)
+    const double A = -(s.v[f] - s.v[e]);
+    const double C = (s.u[f] - s.u[e]) * (y - s.v[e]) + (s.v[f] - s.v[e]) * s.u[e];
+    if (A > 0) {
+      lo = std::max(lo, -C / A);
+    } else if (A < 0) {
+      hi = std::min(hi, -C / A);
+    } else if (C < 0) {
+      return;  // the row lies outside this edge
+    }
+  }
+  const int xa = std::max(static_cast<int>(std::ceil(lo - 1e-9)), s.xmin);
+  const int xb = std::min(static_cast<int>(std::floor(hi + 1e-9)), s.xmax);
+  const double row_c = s.b * y + s.c;
+  for (int x = xa; x <= xb; ++x) {
+    const double izv = s.a * x + row_c;
+    if (izv > zrow[x]) {
+      zrow[x] = izv;
+      trow[x] = s.id;
+    }
+  }
+}
+
+}  // namespace
+
+void Rasterizer::render(const double T[16], const RasterCamera& cam, float* depth_m,
+                        std::int32_t* triangle, int num_threads) const {
+  cam.checkValid();
+  const int W = cam.width;
+  const int H = cam.height;
+  const std::size_t npix = static_cast<std::size_t>(W) * static_cast<std::size_t>(H);
+  const int threads = num_threads > 0 ? num_threads : omp_get_max_threads();
+  std::fill(depth_m, depth_m + npix, std::numeric_limits<float>::infinity());
+  std::fill(triangle, triangle + npix, -1);
+
+  const std::vector<Vec3> vc = toOpticalFrame(vertices_, T);                 // 1. optical frame
+  const std::vector<ScreenTri> tris = screenTriangles(vc, triangles_, cam);  // 2. set-up
 
   // 3. rasterise in bands of rows, one band per task (no two threads write the same pixel);
   //    the z-buffer holds 1/z (larger is nearer), turned into z at the end
   const int band = 8;
   const int nbands = (H + band - 1) / band;
-  std::vector<double> inv_z(npix, 1.0 / far);
+  std::vector<double> inv_z(npix, 1.0 / cam.far_m);
 #pragma omp parallel for schedule(dynamic, 1) num_threads(threads)
   for (int bi = 0; bi < nbands; ++bi) {
     const int y0 = bi * band;
     const int y1 = std::min(H - 1, y0 + band - 1);
     for (const ScreenTri& s : tris) {
       if (s.ymax < y0 || s.ymin > y1) continue;
-      const int ya = std::max(s.ymin, y0), yb = std::min(s.ymax, y1);
-      for (int y = ya; y <= yb; ++y) {
-        // inside: every edge function e_i(u) = A_i u + C_i >= 0 (counter-clockwise winding)
-        double lo = s.xmin, hi = s.xmax;
-        bool empty = false;
-        for (int e = 0; e < 3 && !empty; ++e) {
-          const int f = (e + 1) % 3;
-          // e(u, v) = (u_f - u_e) * (v - v_e) - (v_f - v_e) * (u - u_e)
-          const double A = -(s.v[f] - s.v[e]);
-          const double C = (s.u[f] - s.u[e]) * (y - s.v[e]) + (s.v[f] - s.v[e]) * s.u[e];
-          if (A > 0) {
-            lo = std::max(lo, -C / A);
-          } else if (A < 0) {
-            hi = std::min(hi, -C / A);
-          } else if (C < 0) {
-            empty = true;
-          }
-        }
-        if (empty) continue;
-        const int xa = std::max(static_cast<int>(std::ceil(lo - 1e-9)), s.xmin);
-        const int xb = std::min(static_cast<int>(std::floor(hi + 1e-9)), s.xmax);
-        if (xa > xb) continue;
+      for (int y = std::max(s.ymin, y0); y <= std::min(s.ymax, y1); ++y) {
         const std::size_t row = static_cast<std::size_t>(y) * static_cast<std::size_t>(W);
-        double* zrow = inv_z.data() + row;
-        std::int32_t* trow = triangle + row;
-        const double row_c = s.b * y + s.c;
-        for (int x = xa; x <= xb; ++x) {
-          const double izv = s.a * x + row_c;
-          if (izv > zrow[x]) {
-            zrow[x] = izv;
-            trow[x] = s.id;
-          }
-        }
+        rasterizeRow(s, y, inv_z.data() + row, triangle + row);
       }
     }
   }
