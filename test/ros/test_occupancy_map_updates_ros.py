@@ -34,9 +34,14 @@ PILLARS = [(2.0, 1.5), (2.6, 1.5), (3.2, 1.5), (2.6, -0.8)]  # map (x, y) [m]
 
 
 def pillar_points(x, y):
-    """A 6 cm pillar from 0.2 to 1.2 m high at map (x, y), in the sensor frame."""
+    """A 6 cm pillar from 0.2 to 1.2 m high at map (x, y), in the sensor frame, as a VLP-16
+    sees it: points at the heights where its 16 rings (-15 to 15 degrees) reach the pillar. Those
+    are also the heights at which the room's rays cross the pillar's cell once it is gone, so the
+    voxel columns (the default backend) clear what they had seen there."""
     g = np.arange(-0.03, 0.031, 0.015)
-    z = np.arange(0.2, 1.2, 0.05)
+    d = np.hypot(x - ROBOT_XY[0], y - ROBOT_XY[1])
+    z = SENSOR_Z + d * np.tan(np.deg2rad(np.linspace(-15.0, 15.0, 16)))
+    z = z[(z >= 0.2) & (z <= 1.2)]
     px, py, pz = np.meshgrid(g + x - ROBOT_XY[0], g + y - ROBOT_XY[1], z - SENSOR_Z)
     return np.stack([px.ravel(), py.ravel(), pz.ravel()], 1)
 
