@@ -170,7 +170,8 @@ def main(argv=None) -> int:
             loaded = [(w, w.load()) for w in r["worlds"]]
             settings = _settings(args, r, loaded)
             specs = ex.plan(tabs, r["worlds"], r["seeds"],
-                            {k: [tuple(p) for p in v] for k, v in settings.start_poses.items()})
+                            {k: [(float(p[0]), float(p[1]), float(p[2])) for p in v]
+                             for k, v in settings.start_poses.items()})
             if args.dry_run:
                 for s in specs:
                     print(s.key, s.start_pose)

@@ -378,7 +378,7 @@ class Progress:
                 self.free_slots.sort()
 
     def episode_done(self, row: dict[str, Any]) -> None:
-        if not self.enabled:
+        if not self.enabled or self.overall is None:
             return
         self.finished.add(row["key"])
         self.close_episode(row["key"])
