@@ -47,7 +47,8 @@ class OccupancyMapperWiring(unittest.TestCase):
             [
                 transform("map", "base_link", ROBOT_XY[0], ROBOT_XY[1], 0.0, rospy.Time(0)),
                 transform("base_link", "velodyne", 0.0, 0.0, SENSOR_Z, rospy.Time(0)),
-                transform("base_link", "base_footprint", 0.0, 0.0, 0.0, rospy.Time(0)),  # ground_frame
+                # ground_frame
+                transform("base_link", "base_footprint", 0.0, 0.0, 0.0, rospy.Time(0)),
             ]
         )
 
