@@ -93,7 +93,8 @@ def main() -> None:
     n = len(scans[0][0])
     ranges = np.linalg.norm(scans[0][0], axis=1)
     print(f"scan: {n} points (16 x 1800), ranges {ranges.min():.2f}..{ranges.max():.2f} m, "
-          f"{len(scans)} scans; grid cells 0.05 m; max range 10 m")
+          f"{len(scans)} scans; grid cells 0.05 m; max range "
+          f"{core.OccupancyMapperConfig().max_range_m:g} m")
 
     rows = [("grid2d (2D fast path)", core.OccupancyMapperConfig(backend="grid2d")),
             ("columns (paper's grid)", core.OccupancyMapperConfig(backend="columns"))]
