@@ -58,12 +58,12 @@ struct OccupancyMapperConfig {
   double obstacle_max_z_m = 1.80;
   //! Columns and 2D backends: a ray to a point above the band clears cells up to where it
   //! leaves the band (true: the paper's grid, 3D LiDAR data projected onto the ground plane,
-  //! where every beam clears what it passes within the band), or is ignored (false). The octomap backend always
-  //! ray-casts such rays in 3D.
+  //! where every beam clears what it passes within the band), or is ignored (false). The
+  //! octomap backend always ray-casts such rays in 3D.
   bool clear_rays_above_band = true;
   //! Columns and 2D backends: a ray clears cells only where it is at most this high (map z)
-  //! [m]; its endpoint still counts (hit or floor). Infinity (the default, the paper's projection): every ray
-  //! clears its whole 2D path within the band. A finite value is the "low-beam clearing" option
+  //! [m]; its endpoint still counts (hit or floor). Infinity (the default, the paper's
+  //! projection): every ray clears its whole path within the band. A finite value is the "low-beam clearing" option
   //! (kLowBeamClearMaxZ_m, 5 cm above the VLP-16): an ascending beam that passes above a low
   //! obstacle (a bed or a sofa lower than the beam) shows nothing about the column below it, so
   //! such cells stay unknown instead of becoming free. That is the safer grid for navigation
