@@ -61,10 +61,10 @@ struct OccupancyMapperConfig {
   //! where every beam clears what it passes within the band), or is ignored (false). The
   //! octomap backend always ray-casts such rays in 3D.
   bool clear_rays_above_band = true;
-  //! Columns and 2D backends: a ray clears cells only where it is at most this high (map z)
-  //! [m]; its endpoint still counts (hit or floor). Infinity (the default, the paper's
-  //! projection): every ray clears its whole path within the band. A finite value is the
-  //! "low-beam clearing" option (kLowBeamClearMaxZ_m, 5 cm above the VLP-16): an ascending beam that passes above a low
+  //! Columns and 2D backends: a ray clears cells only where it is at most this high (map z) [m];
+  //! its endpoint still counts (hit or floor). Infinity (the default, the paper's projection):
+  //! every ray clears its whole path within the band. A finite value is the "low-beam clearing"
+  //! option (kLowBeamClearMaxZ_m, 5 cm above the VLP-16): an ascending beam that passes above a low
   //! obstacle (a bed or a sofa lower than the beam) shows nothing about the column below it, so
   //! such cells stay unknown instead of becoming free. That is the safer grid for navigation
   //! (nothing the LiDAR has not seen from the side is called free); the metrics use the paper's.
