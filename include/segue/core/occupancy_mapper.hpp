@@ -1,6 +1,6 @@
 // LiDAR points -> 2D occupancy grid that grows as the robot explores (ROS-free).
 //
-// Points come in the sensor frame with the sensor's pose T_map_sensor. Three backends fill the grid:
+// Points come in the sensor frame with the pose T_map_sensor. Three backends fill the grid:
 //  * kColumns (default, the paper's grid): a 3D LiDAR map projected onto the ground plane. Each
 //    cell holds a column of voxels over the height band [obstacle_min_z_m, obstacle_max_z_m]
 //    (column_bin_height_m each, OctoMap's sensor model), every ray is walked through them in 3D,
