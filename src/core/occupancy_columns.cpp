@@ -230,7 +230,9 @@ class ColumnsBackend final : public Backend {
         acc.max_s_from = std::max(acc.max_s_from, m.s_from);
         acc.min_s_end = std::min(acc.min_s_end, m.s_end);
         acc.max_gap = 0.0;
-        for (std::size_t k = 1; k < p; ++k) acc.max_gap = std::max(acc.max_gap, slopes[k] - slopes[k - 1]);
+        for (std::size_t k = 1; k < p; ++k) {
+          acc.max_gap = std::max(acc.max_gap, slopes[k] - slopes[k - 1]);
+        }
         prefix[p] = acc;
       }
     }
