@@ -44,12 +44,13 @@
        and map -> odom; segue's grid goes to occupancy_topic for the costmaps) -->
   <arg name="mapping" default="segue"/>
   <arg name="occupancy_topic" default="segue/occupancy_map"/>
-  <!-- tf frames (REP-105); ground_frame's z is a point's height (base_footprint where the
-       robot description has one; "" = map z) -->
+  <!-- tf frames (REP-105); ground_frame's z is a point's height ("" = map z). The Jackal's
+       description (jackal_description) puts base_footprint on the floor, 0.0655 m below
+       base_link (its footprint_vertical_offset), so base_footprint is the Jackal's ground -->
   <arg name="map_frame" default="map"/>
   <arg name="odom_frame" default="odom"/>
   <arg name="base_frame" default="base_link"/>
-  <arg name="ground_frame" default="base_link"/>
+  <arg name="ground_frame" default="base_footprint"/>
 
   <param name="use_sim_time" value="false"/>
 
