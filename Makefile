@@ -16,7 +16,7 @@ JOBS  ?= $(shell nproc)
 CMAKE_ARGS := -DPYTHON_EXECUTABLE=/usr/bin/python3 -DCMAKE_BUILD_TYPE=Release -DCATKIN_ENABLE_TESTING=ON
 ENV := source $(WS)/devel/setup.bash && export ROS_HOME=$(BUILD)/ros_home &&
 
-.PHONY: all setup src-links build test demo bench eval lint py38 typecheck clean
+.PHONY: all setup src-links build test demo bench eval lint py38 focal typecheck clean
 
 all: build
 
@@ -49,6 +49,12 @@ lint: setup
 # .build/py38, the C++ module built for it against pybind11 2.4): scripts/check_py38.sh.
 py38: build
 	@bash scripts/check_py38.sh test $(WS)
+
+# The robot library, its gtest and the core-binding pytest built and run on Ubuntu 20.04 itself
+# (gcc 9, CMake 3.16, Eigen 3.3, OctoMap 1.9, pybind11 2.4, Python 3.8) in a debootstrap root
+# in .build/focal: scripts/check_focal.sh (needs root and archive.ubuntu.com).
+focal: setup
+	@bash scripts/check_focal.sh test
 
 # mypy on segue/ (tiers and known errors: [tool.mypy] in pyproject.toml); no build needed
 typecheck: setup

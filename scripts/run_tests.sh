@@ -16,6 +16,11 @@ unset ROS_HOSTNAME
 
 section() { echo; echo "==================== $* ===================="; }
 
+# The Ubuntu 20.04 root (debootstrap, mostly downloads) is made while the other stages run.
+focal_log=$repo/.build/focal_prepare.log
+bash "$repo/scripts/check_focal.sh" prepare > "$focal_log" 2>&1 &
+focal_prepare_pid=$!
+
 section "lint: ruff"
 if ! "$repo/.build/tools/bin/ruff" check "$repo/segue" "$repo/scripts" "$repo/test" "$repo/bench"; then
   failures+=("ruff")
@@ -63,6 +68,13 @@ section "pytest under Python 3.8 (Ubuntu 20.04 / Noetic library versions)"
 bash "$repo/scripts/check_py38.sh" test "$ws" "$results/segue/pytest_py38.xml"
 rc=$?
 if [ $rc -ne 0 ]; then failures+=("pytest under Python 3.8 (exit $rc)"); fi
+
+section "Ubuntu 20.04 (focal): the robot library with gcc 9, Eigen 3.3, OctoMap 1.9, pybind11 2.4"
+wait "$focal_prepare_pid" || true  # (its outcome shows in the test below)
+cat "$focal_log"
+bash "$repo/scripts/check_focal.sh" test "$results/segue"
+rc=$?
+if [ $rc -ne 0 ]; then failures+=("Ubuntu 20.04 build and tests (exit $rc)"); fi
 
 section "summary"
 summary=$(catkin_test_results --all "$results" 2>&1)

@@ -34,6 +34,8 @@ packages=(
   python3-pytest python3-hypothesis
   # the type checker (make typecheck, a step of make test)
   mypy
+  # the Ubuntu 20.04 root that scripts/check_focal.sh builds the robot library in (make test)
+  debootstrap curl
   # an optimised BLAS behind Debian's numpy and torch (without it they use the reference BLAS,
   # and a DINOv2 ViT-S/14 forward on CPU takes seconds instead of ~0.1 s)
   libopenblas0-pthread

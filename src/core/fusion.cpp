@@ -1,4 +1,5 @@
 #include "segue/core/fusion.hpp"
+#include "segue/core/half.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -7,22 +8,14 @@
 #include <stdexcept>
 
 #if defined(__x86_64__) && defined(__GNUC__)
+#include <cpuid.h>
 #include <immintrin.h>
 #endif
 
-// Hot loops are compiled twice, for x86-64-v3 (AVX2, FMA, F16C) and the baseline, and chosen at
-// load time (GCC function multiversioning), so one binary runs everywhere at full speed.
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define SEGUE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define SEGUE_CLONES
-#endif
+#include "clones.hpp"
 #define SEGUE_INLINE inline __attribute__((always_inline))
 
 namespace segue {
-
-using half = _Float16;
-static_assert(sizeof(half) == 2, "_Float16 must be 2 bytes");
 
 void FusionConfig::checkValid() const {
   if (feature_dim < 1) throw std::invalid_argument("FusionConfig: feature_dim must be >= 1");
@@ -90,7 +83,9 @@ SEGUE_INLINE float exp_nonpositive(float x) {
   p = p * r + 5.0000001201e-1f;
   p = p * r * r + r + 1.0f;
   const int32_t e = static_cast<int32_t>(fi) + 127;
-  const float scale = __builtin_bit_cast(float, e << 23);
+  const int32_t scale_bits = e << 23;
+  float scale;
+  std::memcpy(&scale, &scale_bits, sizeof scale);  // (std::bit_cast is C++20, GCC 11)
   return p * scale;
 }
 
@@ -209,8 +204,10 @@ using BlendFn = void (*)(half*, const float*, float, float, int, float*, float*)
 bool cpu_has_avx2_fma_f16c() {
 #if defined(__x86_64__) && defined(__GNUC__)
   __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
-         __builtin_cpu_supports("f16c");
+  // F16C by CPUID leaf 1 (GCC before 11 has no __builtin_cpu_supports("f16c"))
+  unsigned eax = 0, ebx = 0, ecx = 0, edx = 0;
+  const bool f16c = __get_cpuid(1, &eax, &ebx, &ecx, &edx) && (ecx & bit_F16C) != 0;
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") && f16c;
 #else
   return false;
 #endif

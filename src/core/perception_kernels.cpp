@@ -5,11 +5,7 @@
 #include <stdexcept>
 #include <string>
 
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-#define SEGUE_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
-#else
-#define SEGUE_CLONES
-#endif
+#include "clones.hpp"
 
 namespace segue {
 

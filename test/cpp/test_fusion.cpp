@@ -1,11 +1,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <vector>
 
 #include "segue/core/fusion.hpp"
+#include "segue/core/half.hpp"
 
 using segue::FeatureStore;
 using segue::FusionConfig;
@@ -218,4 +221,85 @@ TEST(FeatureStore, InvalidConfigThrows) {
   c.feature_dim = 4;
   c.convergence_ratio = 1.0;
   EXPECT_THROW(c.checkValid(), std::invalid_argument);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The portable binary16 conversions (the half type on compilers without _Float16, GCC 9)
+// ---------------------------------------------------------------------------------------------
+namespace {
+std::uint32_t floatBits(float f) {
+  std::uint32_t b;
+  std::memcpy(&b, &f, sizeof b);
+  return b;
+}
+float bitsFloat(std::uint32_t b) {
+  float f;
+  std::memcpy(&f, &b, sizeof f);
+  return f;
+}
+}  // namespace
+
+TEST(HalfBits, EveryHalfValueRoundTripsAndKnownValuesConvert) {
+  using segue::half_bits::fromFloat;
+  using segue::half_bits::toFloat;
+  EXPECT_EQ(toFloat(0x3C00), 1.0f);
+  EXPECT_EQ(toFloat(0xC000), -2.0f);
+  EXPECT_EQ(toFloat(0x7BFF), 65504.0f);
+  EXPECT_EQ(toFloat(0x0001), std::ldexp(1.0f, -24));  // smallest subnormal
+  EXPECT_EQ(toFloat(0x03FF), std::ldexp(1023.0f, -24));  // largest subnormal
+  EXPECT_TRUE(std::isinf(toFloat(0x7C00)) && toFloat(0xFC00) < 0.0f);
+  EXPECT_EQ(fromFloat(65520.0f), 0x7C00);  // halfway above the largest half: rounds to Inf
+  EXPECT_EQ(fromFloat(65519.0f), 0x7BFF);
+  EXPECT_EQ(fromFloat(std::ldexp(1.0f, -25)), 0x0000);  // tie to even (0)
+  EXPECT_EQ(fromFloat(std::ldexp(3.0f, -25)), 0x0002);  // tie to even (2)
+  EXPECT_EQ(fromFloat(1.0f + std::ldexp(1.0f, -11)), 0x3C00);  // tie to even, down
+  EXPECT_EQ(fromFloat(1.0f + 3 * std::ldexp(1.0f, -11)), 0x3C02);  // tie to even, up
+  EXPECT_EQ(fromFloat(-0.0f), 0x8000);
+  for (std::uint32_t h = 0; h < 0x10000; ++h) {
+    const float f = toFloat(static_cast<std::uint16_t>(h));
+    if (std::isnan(f)) {
+      EXPECT_EQ(h & 0x7C00u, 0x7C00u);
+      EXPECT_NE(h & 0x3FFu, 0u);
+      EXPECT_TRUE(std::isnan(toFloat(fromFloat(f))));
+      continue;
+    }
+    ASSERT_EQ(fromFloat(f), h) << "half bits " << h;
+  }
+}
+
+TEST(HalfBits, FloatsRoundToTheNearestHalfTiesToEven) {
+  using segue::half_bits::fromFloat;
+  using segue::half_bits::toFloat;
+  std::mt19937 rng(7);
+  std::uniform_int_distribution<std::uint32_t> bits;
+  for (int k = 0; k < 200000; ++k) {
+    // magnitudes over the half range and just beyond it (exponents 2^-27 .. 2^17)
+    std::uint32_t b = bits(rng);
+    b = (b & 0x807FFFFFu) | ((100u + (b >> 23) % 45u) << 23);
+    const float f = bitsFloat(b);
+    const std::uint16_t h = fromFloat(f);
+#if defined(__FLT16_MAX__)
+    const _Float16 ref = static_cast<_Float16>(f);
+    std::uint16_t ref_bits;
+    std::memcpy(&ref_bits, &ref, sizeof ref_bits);
+    ASSERT_EQ(h, ref_bits) << "float bits " << floatBits(f);
+#endif
+    // against the definition: no half value lies nearer, and ties go to the even one
+    const double x = f, got = toFloat(h);
+    if (std::isinf(got)) {
+      EXPECT_GE(std::abs(x), 65520.0);
+      continue;
+    }
+    for (int d : {-1, 1}) {
+      const std::uint16_t nb = static_cast<std::uint16_t>(h + d);
+      if ((h & 0x7FFFu) == 0 && d == -1) continue;  // (no neighbour below zero's bits)
+      const double other = toFloat(nb);
+      if (std::isnan(other) || std::isinf(other)) continue;
+      const double e_got = std::abs(x - got), e_other = std::abs(x - other);
+      ASSERT_LE(e_got, e_other) << "float bits " << floatBits(f);
+      if (e_got == e_other) {
+        ASSERT_EQ(h & 1u, 0u) << "tie not to even: " << floatBits(f);
+      }
+    }
+  }
 }
