@@ -22,6 +22,9 @@
   <!-- stop exploring after this much simulated time [s] (0: no limit) -->
   <arg name="max_duration_s" default="0"/>
   <arg name="output_dir" default="segue_sim_explore"/>
+  <!-- gates:=true: SeGuE / No Score with the package's termination gates on top of the paper's
+       tau (explorer param gates; make demo uses it); false = the paper's configuration -->
+  <arg name="gates" default="false"/>
   <!-- pose scoring: core (in the explorer) | service (the pose_scorer nodelet's ScorePoses) -->
   <arg name="scorer" default="core"/>
   <arg name="extractor" default="simulated"/>
@@ -122,6 +125,7 @@
     <param name="max_duration_s" value="$(arg max_duration_s)"/>
     <param name="output_dir" value="$(arg output_dir)"/>
     <param name="scorer" value="$(arg scorer)"/>
+    <param name="gates" value="$(arg gates)"/>
     <param name="shutdown_when_done" value="true"/>
     <param name="map_frame" value="$(arg map_frame)"/>
     <param name="base_frame" value="$(arg base_frame)"/>

@@ -4,7 +4,9 @@
 # on its own ROS master (a free port), showing progress; the results go into an output folder
 # (out/demo-<date>/ or $SEGUE_DEMO_OUT) named at the end. Runs inside the workspace's
 # environment (the Makefile sources devel/setup.bash). Extra arguments go to roslaunch
-# (e.g. method:=segue-is).
+# (e.g. method:=segue-is). The demo runs SeGuE with the package's termination gates (gates:=true),
+# so that it ends on its own in the apartment: with tau alone (the paper's rule, gates:=false)
+# SeGuE does not stop there before a long budget (README, Known limitations).
 set -euo pipefail
 repo=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 out=${SEGUE_DEMO_OUT:-$repo/out/demo-$(date +%Y%m%d-%H%M%S)}
@@ -19,13 +21,13 @@ export ROS_MASTER_URI=http://127.0.0.1:$port
 export ROS_HOME=${ROS_HOME:-$repo/.build/ros_home}
 wall_limit=${SEGUE_DEMO_WALL_S:-480}
 
-echo "== make demo: exploring the embedded apartment (sim_explore.launch, method segue-us)"
+echo "== make demo: exploring the embedded apartment (sim_explore.launch, method segue-us, gates:=true)"
 echo "   ROS master on port $port; full log: $log; results: $out"
 start=$(date +%s)
 set +e
 # progress on screen: the explorer's decisions, the simulator's clock, the semantic map's coverage
 timeout --signal=INT --kill-after=30 "$wall_limit" \
-  roslaunch -p "$port" segue sim_explore.launch headless:=true output_dir:="$out" "$@" 2>&1 \
+  roslaunch -p "$port" segue sim_explore.launch headless:=true gates:=true output_dir:="$out" "$@" 2>&1 \
   | tee "$log" \
   | grep --line-buffered -E \
       "explorer: \[|explorer: results|sim: t=|semantic_mapper: [0-9]+ sets|ERROR|FATAL|Traceback" \

@@ -125,6 +125,10 @@ class ExplorerNodeConfig:
     #: unknown_is_transparent, seal_wall_gaps) for every strategy that scores views (SeGuE,
     #: No Score); a strategy's own ``view`` entries win
     view: dict = field(default_factory=dict)
+    #: SeGuE / No Score with the package's termination gates on top of the paper's tau (the
+    #: visible-cells gate and the unobservable guard: segue.exploration.segue_strategy.GATED_SEGUE,
+    #: as ``segue.episode --gates``); ``strategies`` entries win over them; false: tau alone
+    gates: bool = False
     scorer: str = "core"  #: "core" (in process) or "service" (the pose_scorer's score_poses)
     score_poses_service: str = "score_poses"
     action_ns: str = "move_base"  #: the move_base action
@@ -175,6 +179,8 @@ class ExplorerNodeConfig:
         check(bool(self.map_frame) and bool(self.base_frame), "frames must not be empty")
         for name in ("strategies", "explorer", "view"):
             check(isinstance(getattr(self, name), dict), f"{name} must be a mapping")
+        check(not self.gates or self.method.split("-")[0] in ("segue", "noscore"),
+              f"gates: only SeGuE and No Score have termination gates, not {self.method}")
         if self.scorer == "service":
             check(self.method in ("segue-us", "segue-is"),
                   "scorer 'service' scores the pose_scorer's semantic score grid: only for "
@@ -188,6 +194,10 @@ class ExplorerNodeConfig:
             raise ConfigError(f"strategies: unknown method(s) {unknown}; valid: "
                               f"{sorted(m.replace('-', '_') for m in _all_methods())}")
         params = _deep_copy(self.strategies.get(key, {}))
+        if self.gates:
+            from segue.exploration.segue_strategy import GATED_SEGUE
+
+            params = {**GATED_SEGUE, **params}
         if self.view and self.method in _VIEW_METHODS:
             view = dict(self.view)
             view.update(params.get("view", {}))

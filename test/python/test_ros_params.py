@@ -137,6 +137,25 @@ def test_samples_set_each_strategys_sample_count():
         explorer_config(method="frontier", samples=10).strategy_params()
 
 
+def test_gates_apply_the_packages_termination_gates_as_segue_episode_does():
+    from segue.exploration import make_strategy
+    from segue.exploration.segue_strategy import GATED_SEGUE
+
+    for method in ("segue-us", "noscore-is"):
+        paper = make_strategy(method, explorer_config(method=method).strategy_params()).config
+        gated = make_strategy(method, explorer_config(method=method, gates=True).strategy_params())
+        for name, value in GATED_SEGUE.items():
+            assert getattr(gated.config, name) == value, (method, name)
+            assert getattr(paper, name) != value, (method, name)  # off in the paper's setup
+    # an explicit strategy parameter wins over the gate's value
+    params = explorer_config(method="segue-us", gates=True,
+                             strategies={"segue_us": {"min_visible_cells": 7}}).strategy_params()
+    assert params["min_visible_cells"] == 7
+    assert params["unobservable_after_visits"] == GATED_SEGUE["unobservable_after_visits"]
+    with pytest.raises(ConfigError, match="gates: only SeGuE and No Score"):
+        explorer_config(method="frontier", gates=True)
+
+
 def test_strategy_params_and_their_errors():
     from segue.exploration import make_strategy
 
