@@ -371,6 +371,11 @@ class OccupancyMapper:
         """Increases whenever a cell value changes or the grid grows."""
         return self._mapper.revision
 
+    def state_digest(self) -> int:
+        """A 64-bit hash of the whole map state (grid cells and the backend's voxels): equal
+        maps, equal digests (checks that an optimisation leaves the results bit-identical)."""
+        return self._mapper.state_digest()
+
     @property
     def totals(self):
         """Sum of the :class:`segue._core.OccupancyScanStats` of all scans."""

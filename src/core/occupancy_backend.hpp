@@ -74,6 +74,14 @@ void regrowLayer(std::vector<T>& layer, int old_w, int old_h, int new_w, int new
   layer.swap(grown);
 }
 
+//! FNV-1a over raw bytes, continuing from h (start with kFnvOffset).
+constexpr std::uint64_t kFnvOffset = 14695981039346656037ull;
+inline std::uint64_t fnv1a(std::uint64_t h, const void* bytes, std::size_t n) {
+  const auto* p = static_cast<const unsigned char*>(bytes);
+  for (std::size_t i = 0; i < n; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  return h;
+}
+
 inline float probToLogOdds(double p) { return static_cast<float>(std::log(p / (1.0 - p))); }
 
 //! A backend turns prepared scans into grid updates and owns whatever per-cell state it needs.
@@ -95,6 +103,8 @@ class Backend {
   virtual void saveOctomap(const std::string& path) const;
   virtual void forEachOccupiedVoxel(
       const std::function<void(double, double, double, double)>& /*visit*/) const {}
+  //! Folds the backend's own map state into the hash h (OccupancyMapper::stateDigest).
+  virtual std::uint64_t digest(std::uint64_t h) const { return h; }
 
  protected:
   std::string name_;

@@ -159,6 +159,12 @@ class ColumnsBackend final : public Backend {
     stats.cells_changed += changed;
   }
 
+  std::uint64_t digest(std::uint64_t h) const override {
+    h = fnv1a(h, logodds_.data(), logodds_.size());
+    for (const CellScan& cs : cell_scan_) h = fnv1a(h, &cs.occupied, 1);
+    return h;
+  }
+
  private:
   //! Log-odds are kept in 1/32 steps in an int8 (the clamped range, logit(0.12) .. logit(0.97),
   //! is -64 .. 111): a column of 34 voxels is one cache line. The steps round the sensor model's

@@ -454,5 +454,15 @@ void OccupancyMapper::forEachOccupiedVoxel(
     const std::function<void(double, double, double, double)>& visit) const {
   impl_->backend().forEachOccupiedVoxel(visit);
 }
+std::uint64_t OccupancyMapper::stateDigest() const {
+  using occupancy_detail::fnv1a;
+  const auto& grid = impl_->grid();
+  const GridGeometry& g = grid.geometry;
+  std::uint64_t h = occupancy_detail::kFnvOffset;
+  const long geo[4] = {g.width, g.height, grid.gx0, grid.gy0};
+  h = fnv1a(h, geo, sizeof(geo));
+  h = fnv1a(h, grid.data.data(), grid.data.size());
+  return impl_->backend().digest(h);
+}
 
 }  // namespace segue

@@ -151,6 +151,8 @@ void def_occupancy_bindings(py::module_& m) {
           "Grid geometry now (a copy: GridGeometry).")
       .def_property_readonly("revision", &OccupancyMapper::revision,
                              "Increases when a cell changes or the grid grows.")
+      .def("state_digest", &OccupancyMapper::stateDigest,
+           "64-bit hash of the whole map state (grid and backend voxels): regression checks.")
       .def_property_readonly(
           "totals", [](const OccupancyMapper& self) { return self.totals(); },
           "Sum of all scans' stats (a copy).")

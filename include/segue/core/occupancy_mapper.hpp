@@ -165,6 +165,11 @@ class OccupancyMapper {
   //! frame); nothing without an OctoMap.
   void forEachOccupiedVoxel(
       const std::function<void(double x_m, double y_m, double z_m, double size_m)>& visit) const;
+  //! A 64-bit hash (FNV-1a) of the whole map state: the grid's geometry and cells and the
+  //! backend's own per-cell state (the columns backend: every voxel's log-odds and each column's
+  //! count of occupied voxels). Equal maps give equal digests: regression checks that a change
+  //! of an implementation leaves its results bit-identical (bench/occupancy_digest.py).
+  std::uint64_t stateDigest() const;
 
   class Impl;
 
