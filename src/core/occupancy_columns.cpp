@@ -20,8 +20,8 @@
 #include <limits>
 #include <vector>
 
+#include "column_walk.hpp"
 #include "occupancy_backend.hpp"
-#include "segue/core/line_walk.hpp"
 
 namespace segue::occupancy_detail {
 
@@ -122,15 +122,15 @@ class ColumnsBackend final : public Backend {
     while (i < n) {
       group_.clear();
       double ux = 0.0, uy = 0.0;
-      for (; i < n && group_.size() < kMaxGroup; ++i) {
+      for (; i < n && group_.size() < kMaxColumnGroup; ++i) {
         const Ray2D& r = scan.rays[i];
         if (r.kind == RayKind::kIgnored || r.clear_to <= r.clear_from) continue;
         const double vx = g.toCellX(r.end_x_m) - sx, vy = g.toCellY(r.end_y_m) - sy;
         const double len = std::hypot(vx, vy);
         if (group_.empty()) {
           if (len < 1e-9) {  // straight up or down: its own cell only
-            const Member m = member(r, 1e-9, sz);
-            walkGroup(sx, sy, 1.0, 0.0, &m, 1, w, bins_, prefix_, miss_mask);
+            const ColumnRay m = member(r, 1e-9, sz);
+            walker_.walk(sx, sy, 1.0, 0.0, &m, 1, w, bins_, miss_mask);
             continue;
           }
           ux = vx / len;
@@ -142,8 +142,8 @@ class ColumnsBackend final : public Backend {
       }
       if (group_.empty()) continue;
       std::sort(group_.begin(), group_.end(),
-                [](const Member& a, const Member& b) { return a.len > b.len; });
-      walkGroup(sx, sy, ux, uy, group_.data(), group_.size(), w, bins_, prefix_, miss_mask);
+                [](const ColumnRay& a, const ColumnRay& b) { return a.len > b.len; });
+      walker_.walk(sx, sy, ux, uy, group_.data(), group_.size(), w, bins_, miss_mask);
     }
 
     for (std::size_t cell : hit_cells_) {
@@ -182,113 +182,15 @@ class ColumnsBackend final : public Backend {
     return b >= 0 && b < bins_ ? b : -1;
   }
 
-  //! A ray of a group: its 2D length [cells], height change over it [m], the fractions of it
-  //! that clear, and whether its end cell is left alone (cut at max range or the band's top).
-  struct Member {
-    double len;             //!< 2D length [cells]
-    double s_from, s_end;   //!< the part that clears, as distances along it [cells]
-    double bin0, bin_slope;  //!< height at the start and its change per cell, in voxels
-    bool exclude_end;
-  };
-  Member member(const Ray2D& r, double len, double sensor_z_m) const {
-    return Member{len,
-                  r.clear_from * len,
-                  std::min(r.clear_to, 1.0) * len,
-                  (sensor_z_m - z_min_) / bin_m_,
-                  (r.end_z_m - sensor_z_m) / bin_m_ / len,
-                  r.kind == RayKind::kClearBeforeEnd};
+  ColumnRay member(const Ray2D& r, double len, double sensor_z_m) const {
+    return ColumnRay{len,
+                     r.clear_from * len,
+                     std::min(r.clear_to, 1.0) * len,
+                     (sensor_z_m - z_min_) / bin_m_,
+                     (r.end_z_m - sensor_z_m) / bin_m_ / len,
+                     r.kind == RayKind::kClearBeforeEnd};
   }
-  static constexpr std::size_t kMaxGroup = 64;
-  //! Over the first p members of a group (the p longest): their slopes' range and largest gap
-  //! (sorted), the latest start and the earliest end of the parts that clear.
-  struct Prefix {
-    double min_slope, max_slope, max_gap, max_s_from, min_s_end;
-  };
   static constexpr double kGroupDeviationCells = 0.1;
-
-  //! Walks the cells along the unit direction (ux, uy) from (x0, y0) (continuous cell
-  //! coordinates) up to the longest member (members sorted by length, longest first), as
-  //! walkLine2D steps (Amanatides & Woo), and misses in each cell the voxels between each
-  //! member's heights where it enters and leaves the cell: a 3D ray walk through the columns.
-  template <typename MissMask>
-  static void walkGroup(double x0, double y0, double ux, double uy, const Member* members,
-                        std::size_t count, std::size_t width, int bins,
-                        std::vector<Prefix>& prefix, MissMask&& miss_mask) {
-    const double len = members[0].len;
-    // Near the sensor the members pass within one voxel of each other (their heights differ by
-    // the distance times the slopes' gap): there the voxels they miss in a cell are one run,
-    // from the lowest to the highest, and need no loop over the members.
-    prefix.resize(count + 1);
-    {
-      double slopes[kMaxGroup];
-      Prefix acc{members[0].bin_slope, members[0].bin_slope, 0.0, members[0].s_from,
-                 members[0].s_end};
-      for (std::size_t p = 1; p <= count; ++p) {
-        const Member& m = members[p - 1];
-        std::size_t j = p - 1;  // insert m's slope into the sorted slopes[0 .. p-1)
-        while (j > 0 && slopes[j - 1] > m.bin_slope) {
-          slopes[j] = slopes[j - 1];
-          --j;
-        }
-        slopes[j] = m.bin_slope;
-        acc.min_slope = std::min(acc.min_slope, m.bin_slope);
-        acc.max_slope = std::max(acc.max_slope, m.bin_slope);
-        acc.max_s_from = std::max(acc.max_s_from, m.s_from);
-        acc.min_s_end = std::min(acc.min_s_end, m.s_end);
-        acc.max_gap = 0.0;
-        for (std::size_t k = 1; k < p; ++k) {
-          acc.max_gap = std::max(acc.max_gap, slopes[k] - slopes[k - 1]);
-        }
-        prefix[p] = acc;
-      }
-    }
-    const double bin0 = members[0].bin0;
-    GridWalk2D walk(x0, y0, x0 + ux * len, y0 + uy * len);
-    std::size_t active = count;  // members[0 .. active) still reach past the current cell's entry
-    double s_in = 0.0;           // distance along the line where the current cell is entered
-    const double top = bins - 1;
-    auto cell = [&] {
-      return static_cast<std::size_t>(walk.cy()) * width + static_cast<std::size_t>(walk.cx());
-    };
-    auto visit = [&](double s_out) {
-      while (active > 0 && members[active - 1].len <= s_in) --active;
-      if (active == 0) return;
-      const Prefix& pa = prefix[active];
-      if (members[active - 1].len > s_out && pa.max_s_from <= s_in && pa.min_s_end >= s_out &&
-          s_out * pa.max_gap < 1.0) {
-        const double lo = bin0 + (pa.min_slope >= 0.0 ? s_in : s_out) * pa.min_slope;
-        const double hi = bin0 + (pa.max_slope >= 0.0 ? s_out : s_in) * pa.max_slope;
-        if (hi < 0.0 || lo >= bins) return;  // the whole fan is below or above the band here
-        const int b0 = static_cast<int>(std::min(std::max(lo, 0.0), top));
-        const int b1 = static_cast<int>(std::min(std::max(hi, 0.0), top));
-        miss_mask(cell(), (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0));
-        return;
-      }
-      std::uint64_t mask = 0;
-      for (std::size_t k = 0; k < active; ++k) {  // branch-free: the members differ cell by cell
-        const Member& m = members[k];
-        const bool end_here = s_out >= m.len;
-        const double a = std::max(s_in, m.s_from);
-        const double b = std::min(s_out, m.s_end);
-        const double za = m.bin0 + a * m.bin_slope, zb = m.bin0 + b * m.bin_slope;
-        const double lo = std::min(za, zb), hi = std::max(za, zb);
-        const bool valid = (b >= a) & !(end_here & m.exclude_end) & (hi >= 0.0) & (lo < bins);
-        const int b0 = static_cast<int>(std::min(std::max(lo, 0.0), top));
-        const int b1 = static_cast<int>(std::min(std::max(hi, 0.0), top));
-        const std::uint64_t range = (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0);
-        mask |= valid ? range : 0u;
-      }
-      miss_mask(cell(), mask);
-    };
-    for (int i = 0; i < walk.steps(); ++i) {
-      const double s_out = std::min(walk.exitT(), 1.0) * len;
-      visit(s_out);
-      s_in = s_out;
-      walk.step();
-    }
-    visit(len);  // the end cell (of the longest member; members that end in it leave it alone
-                 // when they exclude their end)
-  }
 
   int l_hit_, l_miss_, l_min_, l_max_, l_occupied_;
   double z_min_, bin_m_;
@@ -303,8 +205,8 @@ class ColumnsBackend final : public Backend {
   std::vector<std::int8_t> logodds_;  //!< per voxel, cell-major (a column is contiguous)
   std::vector<CellScan> cell_scan_;
   std::vector<std::size_t> hit_cells_;
-  std::vector<Member> group_;
-  std::vector<Prefix> prefix_;
+  std::vector<ColumnRay> group_;
+  ColumnGroupWalker walker_;
   std::uint32_t scan_id_ = 0;
 };
 

@@ -1,0 +1,236 @@
+// Private to the columns backend (occupancy_columns.cpp) and its tests: the 3D walk of a group of
+// rays (one firing column of a spinning LiDAR) through the voxel columns of the 2D cells that the
+// group's line crosses. Two implementations that give the same masks, bit for bit:
+// walkColumnGroupReference, the plain one (cell by cell, every member in every cell), and
+// ColumnGroupWalker, the fast one the backend uses (the members one by one over the cells, with
+// the per-cell work in flat arrays). test_occupancy_mapper.cpp checks that they agree.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "segue/core/line_walk.hpp"
+
+namespace segue::occupancy_detail {
+
+//! A ray of a group: its 2D length [cells], the part of it that clears (as distances along it
+//! [cells]), its height at the start and its change per cell [voxels], and whether its end
+//! cell is left alone (cut at max range or the band's top).
+struct ColumnRay {
+  double len;              //!< 2D length [cells]
+  double s_from, s_end;    //!< the part that clears, as distances along it [cells]
+  double bin0, bin_slope;  //!< height at the start and its change per cell, in voxels
+  bool exclude_end;
+};
+
+//! Most rays in a group.
+constexpr std::size_t kMaxColumnGroup = 64;
+
+//! Over the first p members of a group (the p longest): their slopes' range and largest gap
+//! (sorted), the latest start and the earliest end of the parts that clear.
+struct ColumnPrefix {
+  double min_slope, max_slope, max_gap, max_s_from, min_s_end;
+};
+
+//! prefix[p] for p = 1 .. count (members sorted by length, longest first).
+inline void columnPrefixes(const ColumnRay* members, std::size_t count,
+                           std::vector<ColumnPrefix>& prefix) {
+  prefix.resize(count + 1);
+  double slopes[kMaxColumnGroup];
+  ColumnPrefix acc{members[0].bin_slope, members[0].bin_slope, 0.0, members[0].s_from,
+                   members[0].s_end};
+  for (std::size_t p = 1; p <= count; ++p) {
+    const ColumnRay& m = members[p - 1];
+    std::size_t j = p - 1;  // insert m's slope into the sorted slopes[0 .. p-1)
+    while (j > 0 && slopes[j - 1] > m.bin_slope) {
+      slopes[j] = slopes[j - 1];
+      --j;
+    }
+    slopes[j] = m.bin_slope;
+    acc.min_slope = std::min(acc.min_slope, m.bin_slope);
+    acc.max_slope = std::max(acc.max_slope, m.bin_slope);
+    acc.max_s_from = std::max(acc.max_s_from, m.s_from);
+    acc.min_s_end = std::min(acc.min_s_end, m.s_end);
+    acc.max_gap = 0.0;
+    for (std::size_t k = 1; k < p; ++k) {
+      acc.max_gap = std::max(acc.max_gap, slopes[k] - slopes[k - 1]);
+    }
+    prefix[p] = acc;
+  }
+}
+
+//! Voxels b0 .. b1 (0 <= b0, b1 <= 63) as a mask; empty when b0 > b1.
+inline std::uint64_t voxelRun(int b0, int b1) {
+  return (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0);
+}
+
+//! Near the sensor the members pass within one voxel of each other (their heights differ by the
+//! distance times the slopes' gap): there the voxels they miss in a cell are one run, from the
+//! lowest to the highest, and need no loop over the members. Sets `mask` and returns true when
+//! the cell [s_in, s_out] is such a cell for the `active` longest members.
+inline bool columnFanRun(const ColumnRay* members, std::size_t active, const ColumnPrefix& pa,
+                         double s_in, double s_out, int bins, std::uint64_t& mask) {
+  if (!(members[active - 1].len > s_out && pa.max_s_from <= s_in && pa.min_s_end >= s_out &&
+        s_out * pa.max_gap < 1.0)) {
+    return false;
+  }
+  const double bin0 = members[0].bin0, top = bins - 1;
+  const double lo = bin0 + (pa.min_slope >= 0.0 ? s_in : s_out) * pa.min_slope;
+  const double hi = bin0 + (pa.max_slope >= 0.0 ? s_out : s_in) * pa.max_slope;
+  mask = 0;
+  if (hi < 0.0 || lo >= bins) return true;  // the whole fan is below or above the band here
+  const int b0 = static_cast<int>(std::min(std::max(lo, 0.0), top));
+  const int b1 = static_cast<int>(std::min(std::max(hi, 0.0), top));
+  mask = voxelRun(b0, b1);
+  return true;
+}
+
+//! The voxels that member m misses in the cell it crosses from s_in to s_out, and the height
+//! (in voxels) where that part of it begins (za).
+struct MemberCell {
+  std::uint64_t mask;
+  double za;
+};
+inline MemberCell columnMemberCell(const ColumnRay& m, double s_in, double s_out, int bins) {
+  const double top = bins - 1;
+  const bool end_here = s_out >= m.len;
+  const double a = std::max(s_in, m.s_from);
+  const double b = std::min(s_out, m.s_end);
+  const double za = m.bin0 + a * m.bin_slope, zb = m.bin0 + b * m.bin_slope;
+  const double lo = std::min(za, zb), hi = std::max(za, zb);
+  const bool valid = (b >= a) & !(end_here & m.exclude_end) & (hi >= 0.0) & (lo < bins);
+  const int b0 = static_cast<int>(std::min(std::max(lo, 0.0), top));
+  const int b1 = static_cast<int>(std::min(std::max(hi, 0.0), top));
+  return {valid ? voxelRun(b0, b1) : 0u, za};
+}
+
+//! The plain walk: along the unit direction (ux, uy) from (x0, y0) (continuous cell
+//! coordinates) up to the longest member (members sorted by length, longest first), as
+//! walkLine2D steps (Amanatides & Woo), it calls miss_mask(cell, mask) in each cell with the
+//! voxels between each member's heights where it enters and leaves the cell: a 3D ray walk
+//! through the columns. Cells where no member misses a voxel may be left out.
+template <typename MissMask>
+void walkColumnGroupReference(double x0, double y0, double ux, double uy,
+                              const ColumnRay* members, std::size_t count, std::size_t width,
+                              int bins, std::vector<ColumnPrefix>& prefix, MissMask&& miss_mask) {
+  const double len = members[0].len;
+  columnPrefixes(members, count, prefix);
+  GridWalk2D walk(x0, y0, x0 + ux * len, y0 + uy * len);
+  std::size_t active = count;  // members[0 .. active) still reach past the current cell's entry
+  double s_in = 0.0;           // distance along the line where the current cell is entered
+  auto visit = [&](double s_out) {
+    while (active > 0 && members[active - 1].len <= s_in) --active;
+    if (active == 0) return;
+    const std::size_t cell =
+        static_cast<std::size_t>(walk.cy()) * width + static_cast<std::size_t>(walk.cx());
+    std::uint64_t mask = 0;
+    if (!columnFanRun(members, active, prefix[active], s_in, s_out, bins, mask)) {
+      for (std::size_t k = 0; k < active; ++k) {
+        mask |= columnMemberCell(members[k], s_in, s_out, bins).mask;
+      }
+    }
+    if (mask != 0) miss_mask(cell, mask);
+  };
+  for (int i = 0; i < walk.steps(); ++i) {
+    visit(std::min(walk.exitT(), 1.0) * len);
+    s_in = std::min(walk.exitT(), 1.0) * len;
+    walk.step();
+  }
+  visit(len);  // the end cell (of the longest member; members that end in it leave it alone
+               // when they exclude their end)
+}
+
+//! The fast walk, with the reference's result (the same calls of miss_mask, in the same order).
+//! It walks the 2D cells once into flat arrays (cell, entry and exit distance, how many
+//! members reach the cell, and the one-run mask of the near field); then, in the cells past the
+//! near field, it takes the members one at a time over the cells they reach (their constants
+//! in registers, no branch on the cell) and stops a member once it has left the band for good.
+//! Keeps its scratch arrays between groups (no allocation per group).
+class ColumnGroupWalker {
+ public:
+  template <typename MissMask>
+  void walk(double x0, double y0, double ux, double uy, const ColumnRay* members,
+            std::size_t count, std::size_t width, int bins, MissMask&& miss_mask) {
+    columnPrefixes(members, count, prefix_);
+    traceCells(x0, y0, ux, uy, members, count, width, bins);
+    if (first_slow_ < cells_.size()) {
+      std::fill(acc_.begin() + static_cast<std::ptrdiff_t>(first_slow_), acc_.end(), 0u);
+      for (std::size_t k = 0; k < count; ++k) accumulateMember(members[k], reach_[k], bins);
+    }
+    for (std::size_t i = 0; i < cells_.size(); ++i) {
+      const std::uint64_t mask = slow_[i] ? acc_[i] : fast_[i];
+      if (mask != 0) miss_mask(cells_[i], mask);
+    }
+  }
+
+ private:
+  //! Walks the cells of the group's line (up to the last one a member reaches) into the arrays.
+  void traceCells(double x0, double y0, double ux, double uy, const ColumnRay* members,
+                  std::size_t count, std::size_t width, int bins) {
+    const double len = members[0].len;
+    GridWalk2D walk(x0, y0, x0 + ux * len, y0 + uy * len);
+    const std::size_t n = static_cast<std::size_t>(walk.steps()) + 1;
+    cells_.clear();
+    s_in_.clear();
+    s_out_.clear();
+    slow_.clear();
+    fast_.clear();
+    reach_.assign(count, 0);
+    first_slow_ = n;
+    monotone_ = true;
+    std::size_t active = count;
+    double s_in = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const double s_out = i + 1 < n ? std::min(walk.exitT(), 1.0) * len : len;
+      while (active > 0 && members[active - 1].len <= s_in) reach_[--active] = i;
+      if (active == 0) break;  // no member reaches this cell or any later one
+      std::uint64_t mask = 0;
+      const bool fast = columnFanRun(members, active, prefix_[active], s_in, s_out, bins, mask);
+      if (!fast && first_slow_ == n) first_slow_ = i;
+      monotone_ = monotone_ && s_out >= s_in;
+      cells_.push_back(static_cast<std::size_t>(walk.cy()) * width +
+                       static_cast<std::size_t>(walk.cx()));
+      s_in_.push_back(s_in);
+      s_out_.push_back(s_out);
+      slow_.push_back(!fast);
+      fast_.push_back(mask);
+      s_in = s_out;
+      if (i + 1 < n) walk.step();
+    }
+    for (std::size_t k = 0; k < active; ++k) reach_[k] = cells_.size();
+    first_slow_ = std::min(first_slow_, cells_.size());
+    acc_.resize(cells_.size());
+  }
+
+  //! ORs member m's voxels into acc_ over the cells [first_slow_, end) (those it reaches).
+  void accumulateMember(const ColumnRay& m, std::size_t end, int bins) {
+    const double* s_in = s_in_.data();
+    const double* s_out = s_out_.data();
+    std::uint64_t* acc = acc_.data();
+    // Once the member is past its clearing part, or its height at a cell's entry is beyond the
+    // band in the direction it moves, no later cell gets a voxel (the distances grow along the
+    // walk: monotone_, and so do the heights with a rising ray).
+    const bool up = m.bin_slope > 0.0, down = m.bin_slope < 0.0;
+    for (std::size_t i = first_slow_; i < end; ++i) {
+      const MemberCell mc = columnMemberCell(m, s_in[i], s_out[i], bins);
+      acc[i] |= mc.mask;
+      if (monotone_ && (s_in[i] > m.s_end || (up && mc.za >= bins) || (down && mc.za < 0.0))) {
+        break;
+      }
+    }
+  }
+
+  std::vector<ColumnPrefix> prefix_;
+  std::vector<std::size_t> cells_;     //!< per cell of the walk: its index in the grid
+  std::vector<double> s_in_, s_out_;   //!< where the line enters and leaves it [cells]
+  std::vector<std::uint8_t> slow_;     //!< whether the members are taken one by one there
+  std::vector<std::uint64_t> fast_;    //!< the near field's one-run mask
+  std::vector<std::uint64_t> acc_;     //!< the members' masks (slow cells)
+  std::vector<std::size_t> reach_;     //!< per member: the end of the cells it reaches
+  std::size_t first_slow_ = 0;
+  bool monotone_ = true;
+};
+
+}  // namespace segue::occupancy_detail
