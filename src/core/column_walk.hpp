@@ -172,15 +172,14 @@ class ColumnGroupWalker {
     const double len = members[0].len;
     GridWalk2D walk(x0, y0, x0 + ux * len, y0 + uy * len);
     const std::size_t n = static_cast<std::size_t>(walk.steps()) + 1;
-    cells_.clear();
-    s_in_.clear();
-    s_out_.clear();
-    slow_.clear();
-    fast_.clear();
+    cells_.resize(n);
+    bnd_.resize(n + 1);
+    slow_.resize(n);
+    fast_.resize(n);
     reach_.assign(count, 0);
     first_slow_ = n;
     monotone_ = true;
-    std::size_t active = count;
+    std::size_t active = count, used = 0;
     double s_in = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
       const double s_out = i + 1 < n ? std::min(walk.exitT(), 1.0) * len : len;
@@ -190,45 +189,100 @@ class ColumnGroupWalker {
       const bool fast = columnFanRun(members, active, prefix_[active], s_in, s_out, bins, mask);
       if (!fast && first_slow_ == n) first_slow_ = i;
       monotone_ = monotone_ && s_out >= s_in;
-      cells_.push_back(static_cast<std::size_t>(walk.cy()) * width +
-                       static_cast<std::size_t>(walk.cx()));
-      s_in_.push_back(s_in);
-      s_out_.push_back(s_out);
-      slow_.push_back(!fast);
-      fast_.push_back(mask);
+      cells_[i] = static_cast<std::size_t>(walk.cy()) * width + static_cast<std::size_t>(walk.cx());
+      bnd_[i] = s_in;
+      bnd_[i + 1] = s_out;
+      slow_[i] = !fast;
+      fast_[i] = mask;
+      used = i + 1;
       s_in = s_out;
       if (i + 1 < n) walk.step();
     }
-    for (std::size_t k = 0; k < active; ++k) reach_[k] = cells_.size();
-    first_slow_ = std::min(first_slow_, cells_.size());
-    acc_.resize(cells_.size());
+    for (std::size_t k = 0; k < active; ++k) reach_[k] = used;
+    cells_.resize(used);
+    first_slow_ = std::min(first_slow_, used);
+    acc_.resize(used);
   }
 
-  //! ORs member m's voxels into acc_ over the cells [first_slow_, end) (those it reaches).
+  std::uint64_t memberCell(const ColumnRay& m, std::size_t i, int bins) const {
+    return columnMemberCell(m, bnd_[i], bnd_[i + 1], bins).mask;
+  }
+
+  //! ORs member m's voxels into acc_ over the cells [first_slow_, end) (those it reaches): cell
+  //! by cell where its clearing part begins or ends or where it ends (columnMemberCell), and in
+  //! between (the interior, where it enters and leaves each cell on the line) run by run.
   void accumulateMember(const ColumnRay& m, std::size_t end, int bins) {
-    const double* s_in = s_in_.data();
-    const double* s_out = s_out_.data();
+    std::size_t i = first_slow_;
+    if (i >= end) return;
+    if (!monotone_) {
+      for (; i < end; ++i) acc_[i] |= memberCell(m, i, bins);
+      return;
+    }
+    // The interior [p, q): s_in >= s_from, s_out <= s_end and s_out < len (the distances grow
+    // along the walk, so these cells are one range).
+    const double* bnd = bnd_.data();
+    const std::size_t p =
+        static_cast<std::size_t>(std::lower_bound(bnd + i, bnd + end, m.s_from) - bnd);
+    const std::size_t q = static_cast<std::size_t>(
+        std::partition_point(bnd + p + 1, bnd + end + 1,
+                             [&](double s) { return s <= m.s_end && s < m.len; }) -
+        (bnd + 1));
+    for (; i < p; ++i) acc_[i] |= memberCell(m, i, bins);
+    if (p < q) accumulateRuns(m, p, q, bins);
+    for (i = std::max(p, q); i < end; ++i) acc_[i] |= memberCell(m, i, bins);
+  }
+
+  //! Member m's voxels in the interior cells [p, q). There a cell's voxels are those between
+  //! the member's heights where it enters and leaves (columnMemberCell with a = s_in, b = s_out):
+  //! with key(z) = floor(z) held to [-1, bins], the voxels max(min key, 0) .. min(max key, top),
+  //! none when both keys are -1 or both are bins. The height at a cell's exit is the one at the
+  //! next cell's entry, and the keys grow (or fall) with the distance: between two boundaries
+  //! of equal key every boundary has it, and each cell there gets that one voxel. A run's end is
+  //! guessed where the line meets the next voxel edge and then confirmed on the exact keys.
+  void accumulateRuns(const ColumnRay& m, std::size_t p, std::size_t q, int bins) {
+    const double* bnd = bnd_.data();  // boundary j: the entry of cell j (the exit of j - 1)
+    auto key = [&](std::size_t j) {
+      const double z = m.bin0 + bnd[j] * m.bin_slope;
+      return z < 0.0 ? -1 : (z >= bins ? bins : static_cast<int>(z));
+    };
     std::uint64_t* acc = acc_.data();
-    // Once the member is past its clearing part, or its height at a cell's entry is beyond the
-    // band in the direction it moves, no later cell gets a voxel (the distances grow along the
-    // walk: monotone_, and so do the heights with a rising ray).
-    const bool up = m.bin_slope > 0.0, down = m.bin_slope < 0.0;
-    for (std::size_t i = first_slow_; i < end; ++i) {
-      const MemberCell mc = columnMemberCell(m, s_in[i], s_out[i], bins);
-      acc[i] |= mc.mask;
-      if (monotone_ && (s_in[i] > m.s_end || (up && mc.za >= bins) || (down && mc.za < 0.0))) {
-        break;
+    const int top = bins - 1;
+    const bool up = m.bin_slope > 0.0;
+    std::size_t j = p;
+    int c = key(j);
+    while (j < q) {
+      if (m.bin_slope == 0.0 || (up ? c >= bins : c < 0)) {  // no change ahead, or beyond
+        if (c >= 0 && c < bins) fillRun(acc, j, q, std::uint64_t{1} << c);
+        return;
       }
+      // The run of key c lasts over the boundaries j .. jn - 1; jn is the first other one.
+      const double edge = up ? c + 1.0 : static_cast<double>(c);
+      const double s_edge = (edge - m.bin0) / m.bin_slope;
+      std::size_t jn = j + 1;
+      while (jn < q && bnd[jn] < s_edge) ++jn;
+      while (jn > j + 1 && key(jn - 1) != c) --jn;
+      while (jn <= q && key(jn) == c) ++jn;
+      if (c >= 0 && c < bins) fillRun(acc, j, std::min(jn, q + 1) - 1, std::uint64_t{1} << c);
+      if (jn > q) return;
+      const int cn = key(jn);  // cell jn - 1 goes from key c to key cn
+      const int lo = std::min(c, cn), hi = std::max(c, cn);
+      if (hi >= 0 && lo <= top) acc[jn - 1] |= voxelRun(std::max(lo, 0), std::min(hi, top));
+      j = jn;
+      c = cn;
     }
   }
 
+  static void fillRun(std::uint64_t* acc, std::size_t from, std::size_t to, std::uint64_t bit) {
+    for (std::size_t i = from; i < to; ++i) acc[i] |= bit;
+  }
+
   std::vector<ColumnPrefix> prefix_;
-  std::vector<std::size_t> cells_;     //!< per cell of the walk: its index in the grid
-  std::vector<double> s_in_, s_out_;   //!< where the line enters and leaves it [cells]
-  std::vector<std::uint8_t> slow_;     //!< whether the members are taken one by one there
-  std::vector<std::uint64_t> fast_;    //!< the near field's one-run mask
-  std::vector<std::uint64_t> acc_;     //!< the members' masks (slow cells)
-  std::vector<std::size_t> reach_;     //!< per member: the end of the cells it reaches
+  std::vector<std::size_t> cells_;    //!< per cell of the walk: its index in the grid
+  std::vector<double> bnd_;           //!< where the line enters cell i (leaves cell i - 1) [cells]
+  std::vector<std::uint8_t> slow_;    //!< whether the members are taken one by one there
+  std::vector<std::uint64_t> fast_;   //!< the near field's one-run mask
+  std::vector<std::uint64_t> acc_;    //!< the members' masks (slow cells)
+  std::vector<std::size_t> reach_;    //!< per member: the end of the cells it reaches
   std::size_t first_slow_ = 0;
   bool monotone_ = true;
 };
