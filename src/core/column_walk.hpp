@@ -7,6 +7,8 @@
 #pragma once
 
 #include <algorithm>
+#include <cmath>
+#include <cstdlib>
 #include <cstddef>
 #include <cstdint>
 #include <vector>
@@ -150,16 +152,22 @@ void walkColumnGroupReference(double x0, double y0, double ux, double uy,
 //! Keeps its scratch arrays between groups (no allocation per group).
 class ColumnGroupWalker {
  public:
-  template <typename MissMask>
+  //! `prefetch(cell)` is called a few cells ahead of miss_mask (to fetch the cell's state).
+  template <typename MissMask, typename Prefetch>
   void walk(double x0, double y0, double ux, double uy, const ColumnRay* members,
-            std::size_t count, std::size_t width, int bins, MissMask&& miss_mask) {
+            std::size_t count, std::size_t width, int bins, MissMask&& miss_mask,
+            Prefetch&& prefetch) {
     columnPrefixes(members, count, prefix_);
     traceCells(x0, y0, ux, uy, members, count, width, bins);
     if (first_slow_ < cells_.size()) {
       std::fill(acc_.begin() + static_cast<std::ptrdiff_t>(first_slow_), acc_.end(), 0u);
       for (std::size_t k = 0; k < count; ++k) accumulateMember(members[k], reach_[k], bins);
     }
-    for (std::size_t i = 0; i < cells_.size(); ++i) {
+    constexpr std::size_t kAhead = 8;
+    const std::size_t n = cells_.size();
+    for (std::size_t i = 0; i < std::min(kAhead, n); ++i) prefetch(cells_[i]);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (i + kAhead < n) prefetch(cells_[i + kAhead]);
       const std::uint64_t mask = slow_[i] ? acc_[i] : fast_[i];
       if (mask != 0) miss_mask(cells_[i], mask);
     }
@@ -171,6 +179,12 @@ class ColumnGroupWalker {
                   std::size_t count, std::size_t width, int bins) {
     const double len = members[0].len;
     GridWalk2D walk(x0, y0, x0 + ux * len, y0 + uy * len);
+    x0_ = x0;
+    y0_ = y0;
+    ux_ = ux;
+    uy_ = uy;
+    cx0_ = walk.cx();
+    cy0_ = walk.cy();
     const std::size_t n = static_cast<std::size_t>(walk.steps()) + 1;
     cells_.resize(n);
     bnd_.resize(n + 1);
@@ -222,14 +236,27 @@ class ColumnGroupWalker {
     // along the walk, so these cells are one range).
     const double* bnd = bnd_.data();
     const std::size_t p =
-        static_cast<std::size_t>(std::lower_bound(bnd + i, bnd + end, m.s_from) - bnd);
-    const std::size_t q = static_cast<std::size_t>(
-        std::partition_point(bnd + p + 1, bnd + end + 1,
-                             [&](double s) { return s <= m.s_end && s < m.len; }) -
-        (bnd + 1));
+        bnd[i] >= m.s_from  // the usual case: it clears from its start
+            ? i
+            : static_cast<std::size_t>(std::lower_bound(bnd + i, bnd + end, m.s_from) - bnd);
+    std::size_t q;
+    if (m.s_end >= m.len && bnd[end] >= m.len && end - 1 >= p) {
+      q = end - 1;  // the usual case: it clears to its end, which is in its last cell
+    } else {
+      q = static_cast<std::size_t>(
+          std::partition_point(bnd + p + 1, bnd + end + 1,
+                               [&](double s) { return s <= m.s_end && s < m.len; }) -
+          (bnd + 1));
+    }
     for (; i < p; ++i) acc_[i] |= memberCell(m, i, bins);
     if (p < q) accumulateRuns(m, p, q, bins);
     for (i = std::max(p, q); i < end; ++i) acc_[i] |= memberCell(m, i, bins);
+  }
+
+  //! floor(z) held to [-1, bins] (without a branch), z the height of member m at distance s.
+  static int heightKey(const ColumnRay& m, double s, double bins) {
+    const double z = m.bin0 + s * m.bin_slope;
+    return static_cast<int>(std::min(std::max(z, 0.0), bins)) - (z < 0.0 ? 1 : 0);
   }
 
   //! Member m's voxels in the interior cells [p, q). There a cell's voxels are those between
@@ -241,13 +268,12 @@ class ColumnGroupWalker {
   //! guessed where the line meets the next voxel edge and then confirmed on the exact keys.
   void accumulateRuns(const ColumnRay& m, std::size_t p, std::size_t q, int bins) {
     const double* bnd = bnd_.data();  // boundary j: the entry of cell j (the exit of j - 1)
-    auto key = [&](std::size_t j) {
-      const double z = m.bin0 + bnd[j] * m.bin_slope;
-      return z < 0.0 ? -1 : (z >= bins ? bins : static_cast<int>(z));
-    };
+    const double nb = bins;
+    auto key = [&](std::size_t j) { return heightKey(m, bnd[j], nb); };
     std::uint64_t* acc = acc_.data();
     const int top = bins - 1;
     const bool up = m.bin_slope > 0.0;
+    const double inv_slope = 1.0 / m.bin_slope;  // for guesses only
     std::size_t j = p;
     int c = key(j);
     while (j < q) {
@@ -255,24 +281,44 @@ class ColumnGroupWalker {
         if (c >= 0 && c < bins) fillRun(acc, j, q, std::uint64_t{1} << c);
         return;
       }
-      // The run of key c lasts over the boundaries j .. jn - 1; jn is the first other one.
       const double edge = up ? c + 1.0 : static_cast<double>(c);
-      const double s_edge = (edge - m.bin0) / m.bin_slope;
-      std::size_t jn = j + 1;
-      while (jn < q && bnd[jn] < s_edge) ++jn;
-      while (jn > j + 1 && key(jn - 1) != c) --jn;
-      while (jn <= q && key(jn) == c) ++jn;
-      if (c >= 0 && c < bins) fillRun(acc, j, std::min(jn, q + 1) - 1, std::uint64_t{1} << c);
-      if (jn > q) return;
-      const int cn = key(jn);  // cell jn - 1 goes from key c to key cn
-      const int lo = std::min(c, cn), hi = std::max(c, cn);
-      if (hi >= 0 && lo <= top) acc[jn - 1] |= voxelRun(std::max(lo, 0), std::min(hi, top));
-      j = jn;
-      c = cn;
+      double s_edge = (edge - m.bin0) * inv_slope;
+      if (!(s_edge > bnd[j])) s_edge = bnd[j];  // held to the interior (and not NaN)
+      if (!(s_edge < bnd[q])) s_edge = bnd[q];
+      // The run of key c lasts over the boundaries j .. g - 1; g is the first other one (from
+      // the guess, moved back while its predecessor differs and on while it does not).
+      std::size_t g = std::min(std::max(cellAt(s_edge) + 1, j + 1), q);
+      int kg = key(g);
+      while (g > j + 1) {
+        const int kb = key(g - 1);
+        if (kb == c) break;
+        kg = kb;
+        --g;
+      }
+      while (kg == c && g < q) kg = key(++g);
+      const std::uint64_t bit = c >= 0 && c < bins ? std::uint64_t{1} << c : 0u;
+      if (kg == c) {  // the key holds up to the interior's end
+        fillRun(acc, j, q, bit);
+        return;
+      }
+      fillRun(acc, j, g - 1, bit);
+      const int lo = std::min(c, kg), hi = std::max(c, kg);  // cell g - 1: from c to kg
+      if (hi >= 0 && lo <= top) acc[g - 1] |= voxelRun(std::max(lo, 0), std::min(hi, top));
+      j = g;
+      c = kg;
     }
   }
 
+  //! Index along the walk of the cell holding the point at distance s on the line (a guess:
+  //! off by a step where the line passes near a cell corner).
+  std::size_t cellAt(double s) const {
+    const double x = std::max(x0_ + s * ux_, 0.0), y = std::max(y0_ + s * uy_, 0.0);
+    return static_cast<std::size_t>(std::labs(static_cast<long>(x) - cx0_) +
+                                    std::labs(static_cast<long>(y) - cy0_));
+  }
+
   static void fillRun(std::uint64_t* acc, std::size_t from, std::size_t to, std::uint64_t bit) {
+    if (bit == 0) return;
     for (std::size_t i = from; i < to; ++i) acc[i] |= bit;
   }
 
@@ -285,6 +331,8 @@ class ColumnGroupWalker {
   std::vector<std::size_t> reach_;    //!< per member: the end of the cells it reaches
   std::size_t first_slow_ = 0;
   bool monotone_ = true;
+  double x0_ = 0.0, y0_ = 0.0, ux_ = 1.0, uy_ = 0.0;  //!< the line (guesses of run ends)
+  long cx0_ = 0, cy0_ = 0;                           //!< its first cell
 };
 
 }  // namespace segue::occupancy_detail

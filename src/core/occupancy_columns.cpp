@@ -70,14 +70,19 @@ class ColumnsBackend final : public Backend {
       }
       return cs;
     };
-    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels and the
-    // output cell (occupied when any voxel of its column is, else free: a voxel is known now).
+    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels.
     auto update = [&](std::size_t cell, CellScan& cs, int b, int l) {
       std::int8_t& v = logodds_[cell * nb + static_cast<std::size_t>(b)];
-      const bool was = v != kUnknownVoxel && v >= l_occupied_;
-      const bool now = l >= l_occupied_;
+      const int was = v != kUnknownVoxel && v >= l_occupied_;
+      const int now = l >= l_occupied_;
       v = static_cast<std::int8_t>(l);
-      if (was != now) cs.occupied = static_cast<std::uint8_t>(cs.occupied + (now ? 1 : -1));
+      cs.occupied = static_cast<std::uint8_t>(cs.occupied + now - was);
+    };
+    // The output cell after a cell's updates: occupied when any voxel of its column is, else
+    // free (a voxel is known now). Setting it once after several voxels of one kind (all
+    // misses, or all hits) changes it as often as setting it after each: the count moves one
+    // way, so the cell flips at most once, from what it was to what it is now.
+    auto project = [&](std::size_t cell, const CellScan& cs) {
       grid.set(cell, cs.occupied > 0 ? OccupancyMapper::kOccupied : OccupancyMapper::kFree,
                changed);
     };
@@ -109,6 +114,15 @@ class ColumnsBackend final : public Backend {
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
         update(cell, cs, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
       }
+      project(cell, cs);
+    };
+
+    // The state of a cell that the walk will reach soon: fetch it into the cache now.
+    auto prefetch = [&](std::size_t cell) {
+      __builtin_prefetch(&cell_scan_[cell], 1);
+      const std::int8_t* column = logodds_.data() + cell * nb;
+      __builtin_prefetch(column, 1);
+      __builtin_prefetch(column + nb - 1, 1);
     };
 
     // Rays that leave the sensor in the same 2D direction (a firing column of a spinning LiDAR:
@@ -130,7 +144,7 @@ class ColumnsBackend final : public Backend {
         if (group_.empty()) {
           if (len < 1e-9) {  // straight up or down: its own cell only
             const ColumnRay m = member(r, 1e-9, sz);
-            walker_.walk(sx, sy, 1.0, 0.0, &m, 1, w, bins_, miss_mask);
+            walker_.walk(sx, sy, 1.0, 0.0, &m, 1, w, bins_, miss_mask, prefetch);
             continue;
           }
           ux = vx / len;
@@ -143,10 +157,13 @@ class ColumnsBackend final : public Backend {
       if (group_.empty()) continue;
       std::sort(group_.begin(), group_.end(),
                 [](const ColumnRay& a, const ColumnRay& b) { return a.len > b.len; });
-      walker_.walk(sx, sy, ux, uy, group_.data(), group_.size(), w, bins_, miss_mask);
+      walker_.walk(sx, sy, ux, uy, group_.data(), group_.size(), w, bins_, miss_mask,
+                   prefetch);
     }
 
-    for (std::size_t cell : hit_cells_) {
+    for (std::size_t k = 0; k < hit_cells_.size(); ++k) {
+      if (k + 8 < hit_cells_.size()) prefetch(hit_cells_[k + 8]);
+      const std::size_t cell = hit_cells_[k];
       CellScan& cs = cell_scan_[cell];
       std::uint64_t hits = cs.hit;
       while (hits != 0) {
@@ -155,6 +172,7 @@ class ColumnsBackend final : public Backend {
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
         update(cell, cs, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
       }
+      project(cell, cs);
     }
     stats.cells_changed += changed;
   }

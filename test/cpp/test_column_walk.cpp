@@ -93,7 +93,8 @@ TEST(ColumnWalk, FastWalkerGivesThePlainWalksMasksBitForBit) {
                              g.bins, prefix,
                              [&](std::size_t c, std::uint64_t m) { ref.emplace_back(c, m); });
     walker.walk(g.x0, g.y0, g.ux, g.uy, g.members.data(), g.members.size(), width, g.bins,
-                [&](std::size_t c, std::uint64_t m) { fast.emplace_back(c, m); });
+                [&](std::size_t c, std::uint64_t m) { fast.emplace_back(c, m); },
+                [](std::size_t) {});
     ASSERT_EQ(ref, fast) << "case " << n << ": " << g.members.size() << " members, " << g.bins
                          << " bins, bin0 " << g.members[0].bin0;
     calls += ref.size();
