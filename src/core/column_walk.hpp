@@ -195,22 +195,21 @@ class ColumnGroupWalker {
     monotone_ = true;
     std::size_t active = count, used = 0;
     double s_in = 0.0;
+    bnd_[0] = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
-      const double s_out = i + 1 < n ? std::min(walk.exitT(), 1.0) * len : len;
+      cells_[i] = static_cast<std::size_t>(walk.cy()) * width + static_cast<std::size_t>(walk.cx());
+      const double s_out = i + 1 < n ? std::min(walk.exitAndStep(), 1.0) * len : len;
       while (active > 0 && members[active - 1].len <= s_in) reach_[--active] = i;
       if (active == 0) break;  // no member reaches this cell or any later one
       std::uint64_t mask = 0;
       const bool fast = columnFanRun(members, active, prefix_[active], s_in, s_out, bins, mask);
       if (!fast && first_slow_ == n) first_slow_ = i;
-      monotone_ = monotone_ && s_out >= s_in;
-      cells_[i] = static_cast<std::size_t>(walk.cy()) * width + static_cast<std::size_t>(walk.cx());
-      bnd_[i] = s_in;
+      monotone_ &= s_out >= s_in;
       bnd_[i + 1] = s_out;
       slow_[i] = !fast;
       fast_[i] = mask;
       used = i + 1;
       s_in = s_out;
-      if (i + 1 < n) walk.step();
     }
     for (std::size_t k = 0; k < active; ++k) reach_[k] = used;
     cells_.resize(used);

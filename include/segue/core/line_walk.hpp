@@ -46,6 +46,19 @@ class GridWalk2D {
   int steps() const { return steps_; }
   //! Where the segment leaves the current cell (the end cell: past 1).
   double exitT() const { return alongX() ? t_max_x_ : t_max_y_; }
+  //! exitT() then step() (one test of the axis): where the segment leaves the current cell.
+  double exitAndStep() {
+    if (alongX()) {
+      const double t = t_max_x_;
+      cx_ += step_x_;
+      t_max_x_ += t_delta_x_;
+      return t;
+    }
+    const double t = t_max_y_;
+    cy_ += step_y_;
+    t_max_y_ += t_delta_y_;
+    return t;
+  }
   //! Moves to the next cell. At an exact corner crossing the step in x comes first.
   void step() {
     if (alongX()) {
