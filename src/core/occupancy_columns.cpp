@@ -46,44 +46,30 @@ class ColumnsBackend final : public Backend {
     regrowLayer<std::int8_t>(logodds_, old_w * bins_, old_h, new_w * bins_, new_h, dx * bins_,
                              dy, kUnknownVoxel);
     regrowLayer<CellScan>(cell_scan_, old_w, old_h, new_w, new_h, dx, dy, CellScan{});
+    regrowLayer<std::uint8_t>(occupied_, old_w, old_h, new_w, new_h, dx, dy, 0);
   }
 
   void insert(const PreparedScan& scan, GridStore& grid, OccupancyScanStats& stats) override {
-    if (scan_id_ == std::numeric_limits<std::uint32_t>::max()) {
-      for (CellScan& cs : cell_scan_) cs.scan = 0;  // the masks go stale; the counts stay
-      scan_id_ = 0;
-    }
-    ++scan_id_;
-    const std::uint32_t id = scan_id_;
     const GridGeometry& g = grid.geometry;
     const std::size_t w = static_cast<std::size_t>(g.width);
     const std::size_t nb = static_cast<std::size_t>(bins_);
     std::size_t changed = 0;
     hit_cells_.clear();
-
-    // The cell's voxels of this scan so far (bit b: voxel b), reset at the first touch.
-    auto scan_of = [&](std::size_t cell) -> CellScan& {
-      CellScan& cs = cell_scan_[cell];
-      if (cs.scan != id) {
-        cs.scan = id;
-        cs.hit = cs.miss = 0u;
-      }
-      return cs;
-    };
+    missed_cells_.clear();
     // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels.
-    auto update = [&](std::size_t cell, CellScan& cs, int b, int l) {
+    auto update = [&](std::size_t cell, int b, int l) {
       std::int8_t& v = logodds_[cell * nb + static_cast<std::size_t>(b)];
       const int was = v != kUnknownVoxel && v >= l_occupied_;
       const int now = l >= l_occupied_;
       v = static_cast<std::int8_t>(l);
-      cs.occupied = static_cast<std::uint8_t>(cs.occupied + now - was);
+      occupied_[cell] = static_cast<std::uint8_t>(occupied_[cell] + now - was);
     };
     // The output cell after a cell's updates: occupied when any voxel of its column is, else
     // free (a voxel is known now). Setting it once after several voxels of one kind (all
     // misses, or all hits) changes it as often as setting it after each: the count moves one
     // way, so the cell flips at most once, from what it was to what it is now.
-    auto project = [&](std::size_t cell, const CellScan& cs) {
-      grid.set(cell, cs.occupied > 0 ? OccupancyMapper::kOccupied : OccupancyMapper::kFree,
+    auto project = [&](std::size_t cell) {
+      grid.set(cell, occupied_[cell] > 0 ? OccupancyMapper::kOccupied : OccupancyMapper::kFree,
                changed);
     };
     // Hits are marked first, so that the misses of this scan skip their voxels (a hit wins).
@@ -92,7 +78,7 @@ class ColumnsBackend final : public Backend {
       const int b = bin(r.end_z_m);
       if (b < 0) continue;  // on the band's edge, outside it after rounding
       const std::size_t cell = g.index(g.cellX(r.end_x_m), g.cellY(r.end_y_m));
-      CellScan& cs = scan_of(cell);
+      CellScan& cs = cell_scan_[cell];
       if (cs.hit == 0) hit_cells_.push_back(cell);
       cs.hit |= std::uint64_t{1} << b;
     }
@@ -104,17 +90,18 @@ class ColumnsBackend final : public Backend {
     // Misses the voxels of `mask` in a cell that this scan has not hit or missed yet.
     auto miss_mask = [&](std::size_t cell, std::uint64_t mask) {
       if (mask == 0) return;
-      CellScan& cs = scan_of(cell);
+      CellScan& cs = cell_scan_[cell];
       std::uint64_t fresh = mask & ~(cs.hit | cs.miss);
       if (fresh == 0) return;  // every voxel already hit or missed in this scan
+      if (cs.miss == 0) missed_cells_.push_back(cell);
       cs.miss |= fresh;
       while (fresh != 0) {
         const int b = __builtin_ctzll(fresh);
         fresh &= fresh - 1;
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, cs, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
+        update(cell, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
       }
-      project(cell, cs);
+      project(cell);
     };
 
     // The state of a cell that the walk will reach soon: fetch it into the cache now.
@@ -170,17 +157,18 @@ class ColumnsBackend final : public Backend {
         const int b = __builtin_ctzll(hits);
         hits &= hits - 1;
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, cs, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
+        update(cell, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
       }
-      project(cell, cs);
+      project(cell);
     }
+    for (std::size_t cell : hit_cells_) cell_scan_[cell] = CellScan{};  // for the next scan
+    for (std::size_t cell : missed_cells_) cell_scan_[cell] = CellScan{};
     stats.cells_changed += changed;
   }
 
   std::uint64_t digest(std::uint64_t h) const override {
     h = fnv1a(h, logodds_.data(), logodds_.size());
-    for (const CellScan& cs : cell_scan_) h = fnv1a(h, &cs.occupied, 1);
-    return h;
+    return fnv1a(h, occupied_.data(), occupied_.size());
   }
 
  private:
@@ -213,19 +201,18 @@ class ColumnsBackend final : public Backend {
   int l_hit_, l_miss_, l_min_, l_max_, l_occupied_;
   double z_min_, bin_m_;
   int bins_;
-  //! What one scan did to a cell's column: the voxels it hit and missed (bit b: voxel b).
+  //! What the scan being inserted did to a cell's column, bit b: voxel b (zero between scans:
+  //! the cells it touched are reset at its end).
   struct CellScan {
-    std::uint32_t scan = 0;     //!< the scan these masks belong to (older: empty)
-    std::uint8_t occupied = 0;  //!< occupied voxels of the cell's column (any scan)
     std::uint64_t hit = 0;
     std::uint64_t miss = 0;
   };
   std::vector<std::int8_t> logodds_;  //!< per voxel, cell-major (a column is contiguous)
   std::vector<CellScan> cell_scan_;
-  std::vector<std::size_t> hit_cells_;
+  std::vector<std::uint8_t> occupied_;  //!< per cell: occupied voxels of its column
+  std::vector<std::size_t> hit_cells_, missed_cells_;  //!< cells the scan hit, missed
   std::vector<ColumnRay> group_;
   ColumnGroupWalker walker_;
-  std::uint32_t scan_id_ = 0;
 };
 
 }  // namespace
