@@ -6,6 +6,7 @@ A synthetic VLP-16 scan (16 rings x 1800 azimuths, -15..+15 degrees) of a 14 m x
 Every backend maps the same scans in one run, on one thread, so the numbers compare side by side.
 
     python3 bench/bench_occupancy.py [--scans 6] [--resolutions 0.05 0.1 0.2]
+    python3 bench/bench_occupancy.py --resolutions   # no OctoMap rows (they take seconds a scan)
 
 Prints, per backend, the median insert time per scan (C++ wall time inside insert_scan, after the
 first scan that allocates the grid) and the process CPU time per scan (equal to the wall time when
@@ -85,8 +86,8 @@ def run(config: core.OccupancyMapperConfig, scans) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scans", type=int, default=6, help="scans per backend (>= 2)")
-    ap.add_argument("--resolutions", type=float, nargs="+", default=[0.05, 0.1, 0.2],
-                    help="OctoMap voxel edges [m]")
+    ap.add_argument("--resolutions", type=float, nargs="*", default=[0.05, 0.1, 0.2],
+                    help="OctoMap voxel edges [m] (none: no OctoMap rows)")
     args = ap.parse_args()
     poses = drive(max(args.scans, 2))
     scans = [(vlp16_scan(T), T) for T in poses]
@@ -112,6 +113,8 @@ def main() -> None:
     for name, r in results[:2]:
         verdict = "meets" if r["ms"] <= target else "MISSES"
         print(f"{name}: {r['ms']:.1f} ms per VLP-16 scan, {verdict} the {target:.0f} ms target")
+    print(f"columns / grid2d: {results[1][1]['ms'] / base:.2f} x wall, "
+          f"{results[1][1]['cpu_ms'] / results[0][1]['cpu_ms']:.2f} x cpu")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,10 @@
 // top of a bed, a sofa, a table) therefore clears the voxels it passes and leaves the obstacle's
 // voxels below it occupied, where the 2D fast path would let its misses outvote the hits on the
 // obstacle's side.
+//
+// The rays of a firing column are walked as a group (column_walk.hpp): the 2D cells once, then
+// each ray over them run by run of constant voxel, which gives the plain cell-by-cell walk's
+// masks bit for bit (test_column_walk.cpp; bench/occupancy_digest.py checks whole maps).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
