@@ -14,14 +14,18 @@
 // top of a bed, a sofa, a table) therefore clears the voxels it passes and leaves the obstacle's
 // voxels below it occupied, where the 2D fast path would let its misses outvote the hits on the
 // obstacle's side.
+//
+// The rays of a firing column are walked as a group (column_walk.hpp): the 2D cells once, then
+// each ray over them run by run of constant voxel, which gives the plain cell-by-cell walk's
+// masks bit for bit (test_column_walk.cpp; bench/occupancy_digest.py checks whole maps).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
 #include <vector>
 
+#include "column_walk.hpp"
 #include "occupancy_backend.hpp"
-#include "segue/core/line_walk.hpp"
 
 namespace segue::occupancy_detail {
 
@@ -46,39 +50,30 @@ class ColumnsBackend final : public Backend {
     regrowLayer<std::int8_t>(logodds_, old_w * bins_, old_h, new_w * bins_, new_h, dx * bins_,
                              dy, kUnknownVoxel);
     regrowLayer<CellScan>(cell_scan_, old_w, old_h, new_w, new_h, dx, dy, CellScan{});
+    regrowLayer<std::uint8_t>(occupied_, old_w, old_h, new_w, new_h, dx, dy, 0);
   }
 
   void insert(const PreparedScan& scan, GridStore& grid, OccupancyScanStats& stats) override {
-    if (scan_id_ == std::numeric_limits<std::uint32_t>::max()) {
-      for (CellScan& cs : cell_scan_) cs.scan = 0;  // the masks go stale; the counts stay
-      scan_id_ = 0;
-    }
-    ++scan_id_;
-    const std::uint32_t id = scan_id_;
     const GridGeometry& g = grid.geometry;
     const std::size_t w = static_cast<std::size_t>(g.width);
     const std::size_t nb = static_cast<std::size_t>(bins_);
     std::size_t changed = 0;
     hit_cells_.clear();
-
-    // The cell's voxels of this scan so far (bit b: voxel b), reset at the first touch.
-    auto scan_of = [&](std::size_t cell) -> CellScan& {
-      CellScan& cs = cell_scan_[cell];
-      if (cs.scan != id) {
-        cs.scan = id;
-        cs.hit = cs.miss = 0u;
-      }
-      return cs;
-    };
-    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels and the
-    // output cell (occupied when any voxel of its column is, else free: a voxel is known now).
-    auto update = [&](std::size_t cell, CellScan& cs, int b, int l) {
+    missed_cells_.clear();
+    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels.
+    auto update = [&](std::size_t cell, int b, int l) {
       std::int8_t& v = logodds_[cell * nb + static_cast<std::size_t>(b)];
-      const bool was = v != kUnknownVoxel && v >= l_occupied_;
-      const bool now = l >= l_occupied_;
+      const int was = v != kUnknownVoxel && v >= l_occupied_;
+      const int now = l >= l_occupied_;
       v = static_cast<std::int8_t>(l);
-      if (was != now) cs.occupied = static_cast<std::uint8_t>(cs.occupied + (now ? 1 : -1));
-      grid.set(cell, cs.occupied > 0 ? OccupancyMapper::kOccupied : OccupancyMapper::kFree,
+      occupied_[cell] = static_cast<std::uint8_t>(occupied_[cell] + now - was);
+    };
+    // The output cell after a cell's updates: occupied when any voxel of its column is, else
+    // free (a voxel is known now). Setting it once after several voxels of one kind (all
+    // misses, or all hits) changes it as often as setting it after each: the count moves one
+    // way, so the cell flips at most once, from what it was to what it is now.
+    auto project = [&](std::size_t cell) {
+      grid.set(cell, occupied_[cell] > 0 ? OccupancyMapper::kOccupied : OccupancyMapper::kFree,
                changed);
     };
     // Hits are marked first, so that the misses of this scan skip their voxels (a hit wins).
@@ -87,7 +82,7 @@ class ColumnsBackend final : public Backend {
       const int b = bin(r.end_z_m);
       if (b < 0) continue;  // on the band's edge, outside it after rounding
       const std::size_t cell = g.index(g.cellX(r.end_x_m), g.cellY(r.end_y_m));
-      CellScan& cs = scan_of(cell);
+      CellScan& cs = cell_scan_[cell];
       if (cs.hit == 0) hit_cells_.push_back(cell);
       cs.hit |= std::uint64_t{1} << b;
     }
@@ -99,16 +94,26 @@ class ColumnsBackend final : public Backend {
     // Misses the voxels of `mask` in a cell that this scan has not hit or missed yet.
     auto miss_mask = [&](std::size_t cell, std::uint64_t mask) {
       if (mask == 0) return;
-      CellScan& cs = scan_of(cell);
+      CellScan& cs = cell_scan_[cell];
       std::uint64_t fresh = mask & ~(cs.hit | cs.miss);
       if (fresh == 0) return;  // every voxel already hit or missed in this scan
+      if (cs.miss == 0) missed_cells_.push_back(cell);
       cs.miss |= fresh;
       while (fresh != 0) {
         const int b = __builtin_ctzll(fresh);
         fresh &= fresh - 1;
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, cs, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
+        update(cell, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
       }
+      project(cell);
+    };
+
+    // The state of a cell that the walk will reach soon: fetch it into the cache now.
+    auto prefetch = [&](std::size_t cell) {
+      __builtin_prefetch(&cell_scan_[cell], 1);
+      const std::int8_t* column = logodds_.data() + cell * nb;
+      __builtin_prefetch(column, 1);
+      __builtin_prefetch(column + nb - 1, 1);
     };
 
     // Rays that leave the sensor in the same 2D direction (a firing column of a spinning LiDAR:
@@ -122,15 +127,15 @@ class ColumnsBackend final : public Backend {
     while (i < n) {
       group_.clear();
       double ux = 0.0, uy = 0.0;
-      for (; i < n && group_.size() < kMaxGroup; ++i) {
+      for (; i < n && group_.size() < kMaxColumnGroup; ++i) {
         const Ray2D& r = scan.rays[i];
         if (r.kind == RayKind::kIgnored || r.clear_to <= r.clear_from) continue;
         const double vx = g.toCellX(r.end_x_m) - sx, vy = g.toCellY(r.end_y_m) - sy;
         const double len = std::hypot(vx, vy);
         if (group_.empty()) {
           if (len < 1e-9) {  // straight up or down: its own cell only
-            const Member m = member(r, 1e-9, sz);
-            walkGroup(sx, sy, 1.0, 0.0, &m, 1, w, bins_, prefix_, miss_mask);
+            const ColumnRay m = member(r, 1e-9, sz);
+            walker_.walk(sx, sy, 1.0, 0.0, &m, 1, w, bins_, miss_mask, prefetch);
             continue;
           }
           ux = vx / len;
@@ -142,21 +147,32 @@ class ColumnsBackend final : public Backend {
       }
       if (group_.empty()) continue;
       std::sort(group_.begin(), group_.end(),
-                [](const Member& a, const Member& b) { return a.len > b.len; });
-      walkGroup(sx, sy, ux, uy, group_.data(), group_.size(), w, bins_, prefix_, miss_mask);
+                [](const ColumnRay& a, const ColumnRay& b) { return a.len > b.len; });
+      walker_.walk(sx, sy, ux, uy, group_.data(), group_.size(), w, bins_, miss_mask,
+                   prefetch);
     }
 
-    for (std::size_t cell : hit_cells_) {
+    for (std::size_t k = 0; k < hit_cells_.size(); ++k) {
+      if (k + 8 < hit_cells_.size()) prefetch(hit_cells_[k + 8]);
+      const std::size_t cell = hit_cells_[k];
       CellScan& cs = cell_scan_[cell];
       std::uint64_t hits = cs.hit;
       while (hits != 0) {
         const int b = __builtin_ctzll(hits);
         hits &= hits - 1;
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, cs, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
+        update(cell, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
       }
+      project(cell);
     }
+    for (std::size_t cell : hit_cells_) cell_scan_[cell] = CellScan{};  // for the next scan
+    for (std::size_t cell : missed_cells_) cell_scan_[cell] = CellScan{};
     stats.cells_changed += changed;
+  }
+
+  std::uint64_t digest(std::uint64_t h) const override {
+    h = fnv1a(h, logodds_.data(), logodds_.size());
+    return fnv1a(h, occupied_.data(), occupied_.size());
   }
 
  private:
@@ -176,130 +192,31 @@ class ColumnsBackend final : public Backend {
     return b >= 0 && b < bins_ ? b : -1;
   }
 
-  //! A ray of a group: its 2D length [cells], height change over it [m], the fractions of it
-  //! that clear, and whether its end cell is left alone (cut at max range or the band's top).
-  struct Member {
-    double len;             //!< 2D length [cells]
-    double s_from, s_end;   //!< the part that clears, as distances along it [cells]
-    double bin0, bin_slope;  //!< height at the start and its change per cell, in voxels
-    bool exclude_end;
-  };
-  Member member(const Ray2D& r, double len, double sensor_z_m) const {
-    return Member{len,
-                  r.clear_from * len,
-                  std::min(r.clear_to, 1.0) * len,
-                  (sensor_z_m - z_min_) / bin_m_,
-                  (r.end_z_m - sensor_z_m) / bin_m_ / len,
-                  r.kind == RayKind::kClearBeforeEnd};
+  ColumnRay member(const Ray2D& r, double len, double sensor_z_m) const {
+    return ColumnRay{len,
+                     r.clear_from * len,
+                     std::min(r.clear_to, 1.0) * len,
+                     (sensor_z_m - z_min_) / bin_m_,
+                     (r.end_z_m - sensor_z_m) / bin_m_ / len,
+                     r.kind == RayKind::kClearBeforeEnd};
   }
-  static constexpr std::size_t kMaxGroup = 64;
-  //! Over the first p members of a group (the p longest): their slopes' range and largest gap
-  //! (sorted), the latest start and the earliest end of the parts that clear.
-  struct Prefix {
-    double min_slope, max_slope, max_gap, max_s_from, min_s_end;
-  };
   static constexpr double kGroupDeviationCells = 0.1;
-
-  //! Walks the cells along the unit direction (ux, uy) from (x0, y0) (continuous cell
-  //! coordinates) up to the longest member (members sorted by length, longest first), as
-  //! walkLine2D steps (Amanatides & Woo), and misses in each cell the voxels between each
-  //! member's heights where it enters and leaves the cell: a 3D ray walk through the columns.
-  template <typename MissMask>
-  static void walkGroup(double x0, double y0, double ux, double uy, const Member* members,
-                        std::size_t count, std::size_t width, int bins,
-                        std::vector<Prefix>& prefix, MissMask&& miss_mask) {
-    const double len = members[0].len;
-    // Near the sensor the members pass within one voxel of each other (their heights differ by
-    // the distance times the slopes' gap): there the voxels they miss in a cell are one run,
-    // from the lowest to the highest, and need no loop over the members.
-    prefix.resize(count + 1);
-    {
-      double slopes[kMaxGroup];
-      Prefix acc{members[0].bin_slope, members[0].bin_slope, 0.0, members[0].s_from,
-                 members[0].s_end};
-      for (std::size_t p = 1; p <= count; ++p) {
-        const Member& m = members[p - 1];
-        std::size_t j = p - 1;  // insert m's slope into the sorted slopes[0 .. p-1)
-        while (j > 0 && slopes[j - 1] > m.bin_slope) {
-          slopes[j] = slopes[j - 1];
-          --j;
-        }
-        slopes[j] = m.bin_slope;
-        acc.min_slope = std::min(acc.min_slope, m.bin_slope);
-        acc.max_slope = std::max(acc.max_slope, m.bin_slope);
-        acc.max_s_from = std::max(acc.max_s_from, m.s_from);
-        acc.min_s_end = std::min(acc.min_s_end, m.s_end);
-        acc.max_gap = 0.0;
-        for (std::size_t k = 1; k < p; ++k) {
-          acc.max_gap = std::max(acc.max_gap, slopes[k] - slopes[k - 1]);
-        }
-        prefix[p] = acc;
-      }
-    }
-    const double bin0 = members[0].bin0;
-    GridWalk2D walk(x0, y0, x0 + ux * len, y0 + uy * len);
-    std::size_t active = count;  // members[0 .. active) still reach past the current cell's entry
-    double s_in = 0.0;           // distance along the line where the current cell is entered
-    const double top = bins - 1;
-    auto cell = [&] {
-      return static_cast<std::size_t>(walk.cy()) * width + static_cast<std::size_t>(walk.cx());
-    };
-    auto visit = [&](double s_out) {
-      while (active > 0 && members[active - 1].len <= s_in) --active;
-      if (active == 0) return;
-      const Prefix& pa = prefix[active];
-      if (members[active - 1].len > s_out && pa.max_s_from <= s_in && pa.min_s_end >= s_out &&
-          s_out * pa.max_gap < 1.0) {
-        const double lo = bin0 + (pa.min_slope >= 0.0 ? s_in : s_out) * pa.min_slope;
-        const double hi = bin0 + (pa.max_slope >= 0.0 ? s_out : s_in) * pa.max_slope;
-        if (hi < 0.0 || lo >= bins) return;  // the whole fan is below or above the band here
-        const int b0 = static_cast<int>(std::min(std::max(lo, 0.0), top));
-        const int b1 = static_cast<int>(std::min(std::max(hi, 0.0), top));
-        miss_mask(cell(), (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0));
-        return;
-      }
-      std::uint64_t mask = 0;
-      for (std::size_t k = 0; k < active; ++k) {  // branch-free: the members differ cell by cell
-        const Member& m = members[k];
-        const bool end_here = s_out >= m.len;
-        const double a = std::max(s_in, m.s_from);
-        const double b = std::min(s_out, m.s_end);
-        const double za = m.bin0 + a * m.bin_slope, zb = m.bin0 + b * m.bin_slope;
-        const double lo = std::min(za, zb), hi = std::max(za, zb);
-        const bool valid = (b >= a) & !(end_here & m.exclude_end) & (hi >= 0.0) & (lo < bins);
-        const int b0 = static_cast<int>(std::min(std::max(lo, 0.0), top));
-        const int b1 = static_cast<int>(std::min(std::max(hi, 0.0), top));
-        const std::uint64_t range = (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0);
-        mask |= valid ? range : 0u;
-      }
-      miss_mask(cell(), mask);
-    };
-    for (int i = 0; i < walk.steps(); ++i) {
-      const double s_out = std::min(walk.exitT(), 1.0) * len;
-      visit(s_out);
-      s_in = s_out;
-      walk.step();
-    }
-    visit(len);  // the end cell (of the longest member; members that end in it leave it alone
-                 // when they exclude their end)
-  }
 
   int l_hit_, l_miss_, l_min_, l_max_, l_occupied_;
   double z_min_, bin_m_;
   int bins_;
-  //! What one scan did to a cell's column: the voxels it hit and missed (bit b: voxel b).
+  //! What the scan being inserted did to a cell's column, bit b: voxel b (zero between scans:
+  //! the cells it touched are reset at its end).
   struct CellScan {
-    std::uint32_t scan = 0;     //!< the scan these masks belong to (older: empty)
-    std::uint8_t occupied = 0;  //!< occupied voxels of the cell's column (any scan)
     std::uint64_t hit = 0;
     std::uint64_t miss = 0;
   };
   std::vector<std::int8_t> logodds_;  //!< per voxel, cell-major (a column is contiguous)
   std::vector<CellScan> cell_scan_;
-  std::vector<std::size_t> hit_cells_;
-  std::vector<Member> group_;
-  std::vector<Prefix> prefix_;
-  std::uint32_t scan_id_ = 0;
+  std::vector<std::uint8_t> occupied_;  //!< per cell: occupied voxels of its column
+  std::vector<std::size_t> hit_cells_, missed_cells_;  //!< cells the scan hit, missed
+  std::vector<ColumnRay> group_;
+  ColumnGroupWalker walker_;
 };
 
 }  // namespace
