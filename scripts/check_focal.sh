@@ -19,7 +19,8 @@
 # suite on Python 3.8 with Noetic's library versions from PyPI.
 #
 # The root is cached in $SEGUE_FOCAL_ROOT, else .build/focal (about 600 MB; made again when the
-# package list below changes; the first run downloads about 150 MB and takes 3-4 minutes). It
+# mirror changes, and the packages installed again when the list below changes; the first run
+# downloads about 150 MB and takes 3-4 minutes). It
 # needs root (debootstrap, chroot) and the mirror $SEGUE_FOCAL_MIRROR (archive.ubuntu.com by
 # default). Without either, the check is skipped with the reason, or fails when
 # SEGUE_REQUIRE_FOCAL=1.
