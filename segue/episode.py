@@ -153,6 +153,10 @@ class EpisodeResult:
     #: which rule ended it (``segue.exploration.types.ENDING_RULES``: tau, gate,
     #: no_reachable_pose, no_frontier, no_gain, navigation_failures, budget)
     ending_rule: str = ""
+    #: the navigation server's and the robot's counters: ``stalls`` and ``nudges``
+    #: (contact seen while driving, and the straight nudges away from it), ``recoveries``
+    #: (recovery behaviours run), ``bumps`` (simulator sub-steps refused for a collision)
+    navigation: dict[str, int] = field(default_factory=dict)
 
     @property
     def final_coverage(self) -> float:
@@ -431,6 +435,9 @@ class _Episode:
             planning_times_s=np.asarray(explorer.planning_times_s),
             timings_s=self.timings,
             ending_rule=self.ending_rule,
+            navigation={"stalls": self.server.num_stalls, "nudges": self.server.num_nudges,
+                        "recoveries": self.server.num_recoveries,
+                        "bumps": self.sim.robot.num_bumps},
         )
 
 
@@ -468,6 +475,7 @@ def episode_summary(world: str, r: EpisodeResult, wall_s: float) -> dict[str, An
         "feature_cell_entropy": feature_cell_entropy(r.final_coverage, r.final_average_entropy),
         "ending_rule": r.ending_rule,
         "goals": [r.goals_sent, r.goals_reached, r.goals_failed],
+        "navigation": dict(r.navigation),
         "planning_ms_median": float(np.median(pt)), "planning_ms_max": float(pt.max()),
         "wall_s": wall_s, "timings_s": {k: round(v, 2) for k, v in r.timings_s.items()},
     }

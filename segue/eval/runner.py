@@ -46,6 +46,7 @@ ROW_FIELDS = (
     "planning_time_s", "planning_calls", "planning_ms_median", "planning_ms_max",
     "termination", "terminated_by_explorer", "explorer_state",
     "goals_sent", "goals_reached", "goals_failed",
+    "navigation_stalls", "navigation_nudges", "navigation_recoveries", "collision_bumps",
     "max_sim_time_s", "max_path_length_m", "artifacts", "error",
 )
 TRAJECTORY_PERIOD_S = 0.25
@@ -102,6 +103,7 @@ def row_from_result(spec: EpisodeSpec, settings: Settings, result,
         m = {"coverage": 0.0, "average_entropy_nats": math.log(150.0) if known else math.nan,
              "known_cells": known, "feature_cells": 0}
     pt = np.asarray(result.planning_times_s, dtype=np.float64)
+    nav = getattr(result, "navigation", None) or {}
     row = spec_fields(spec, settings)
     row.update({
         "coverage": _num(m["coverage"]),
@@ -122,6 +124,9 @@ def row_from_result(spec: EpisodeSpec, settings: Settings, result,
         "goals_sent": int(result.goals_sent),
         "goals_reached": int(result.goals_reached),
         "goals_failed": int(result.goals_failed),
+        **{k: (int(nav[n]) if n in nav else None) for k, n in (
+            ("navigation_stalls", "stalls"), ("navigation_nudges", "nudges"),
+            ("navigation_recoveries", "recoveries"), ("collision_bumps", "bumps"))},
         "artifacts": artifacts,
         "error": "",
     })
@@ -303,7 +308,8 @@ def read_csv_rows(path: str | Path) -> list[dict[str, Any]]:
     """Rows of an episodes.csv with numbers parsed back (empty = None)."""
     ints = {"num_samples", "iterations", "samples_per_iteration", "seed", "start_index",
             "known_cells", "feature_cells", "planning_calls", "goals_sent", "goals_reached",
-            "goals_failed"}
+            "goals_failed", "navigation_stalls", "navigation_nudges", "navigation_recoveries",
+            "collision_bumps"}
     text = {"key", "world", "method", "params", "overrides", "termination", "explorer_state",
             "artifacts", "error"}
     out = []

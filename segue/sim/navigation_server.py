@@ -36,6 +36,7 @@ whenever it does).
 """
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 from typing import Tuple
@@ -102,6 +103,22 @@ class NavigationConfig:
     #: the list of recovery behaviours starts over once the robot is this far from where the
     #: last one began (so a robot that backs up and wedges itself again runs out of them) [m]
     recovery_reset_distance_m: float = 1.0
+    #: a stall: commanded to move, yet the pose moved less than 1 mm and 1 mrad in this long [s],
+    #: i.e. the footprint touches something (0 = off: only the stuck watchdog sees it). A stall
+    #: starts a straight nudge of ``nudge_distance_m`` away from the contact, then a replan with
+    #: ``stall_clearance_m`` more clearance. A robot never stalls in free motion, so an episode
+    #: without contact drives exactly as it did without this
+    stall_timeout_s: float = 1.0
+    #: how far a nudge drives straight [m]: backwards after a stalled forward motion, forwards
+    #: after a stalled backward one, forwards then backwards (alternating) after a stalled turn
+    #: on the spot; only where the map shows the strip free
+    nudge_distance_m: float = 0.1
+    max_nudges_per_goal: int = 4  #: then stalls are left to the stuck watchdog and recovery
+    #: extra clearance of the plans after a stall, for the rest of the goal [m]: the planner's
+    #: disc keeps occupied cell centres 0.333 m away, while the rotating box with the world's
+    #: obstacle surfaces needs up to about 0.35-0.39 m (the box's corners plus half a map cell's
+    #: diagonal); falls back to the normal clearance when no such plan exists
+    stall_clearance_m: float = 0.05
 
     def __post_init__(self) -> None:
         check(self.xy_goal_tolerance_m > 0, "xy_goal_tolerance_m must be > 0")
@@ -130,6 +147,10 @@ class NavigationConfig:
               "footprint_length_m and footprint_width_m must be > 0")
         check(self.recovery_timeout_s > 0, "recovery_timeout_s must be > 0")
         check(self.recovery_reset_distance_m > 0, "recovery_reset_distance_m must be > 0")
+        check(self.stall_timeout_s >= 0, "stall_timeout_s must be >= 0 (0 = off)")
+        check(self.nudge_distance_m > 0, "nudge_distance_m must be > 0")
+        check(self.max_nudges_per_goal >= 0, "max_nudges_per_goal must be >= 0")
+        check(self.stall_clearance_m >= 0, "stall_clearance_m must be >= 0")
 
 
 @dataclass
@@ -165,6 +186,10 @@ class NavigationServer:
         self._fail_reason = ""
         self.num_recoveries = 0  #: recovery behaviours run so far (all goals)
         self.recovery_log: list[tuple[float, str, str]] = []  #: (time_s, behaviour, why)
+        self.num_stalls = 0  #: stalls seen (all goals)
+        self.num_nudges = 0  #: nudges started (all goals)
+        #: (time_s, x, y, yaw, what): every stall and what was done about it
+        self.stall_log: list[tuple[float, float, float, float, str]] = []
         self._last_cmd = (0.0, 0.0)
         self._reset_recovery_state()
 
@@ -178,6 +203,14 @@ class NavigationServer:
         self._recovery_last_yaw = 0.0
         self._stuck_ref: tuple[float, float, float] | None = None
         self._stuck_ref_s = 0.0
+        self._stall_ref: tuple[float, float, float] | None = None
+        self._stall_ref_s = 0.0
+        self._stall_cmd = (0.0, 0.0)
+        self._nudging = 0  # +1 forwards, -1 backwards, 0 not nudging
+        self._nudge_start_s = 0.0
+        self._nudge_start_pose: tuple[float, float] = (0.0, 0.0)
+        self._nudges = 0  # this goal's
+        self._careful = False  # plans keep stall_clearance_m more clearance (this goal)
 
     # -- the action interface -----------------------------------------------------------------
     def send_goal(self, pose: Pose2D) -> int:
@@ -261,11 +294,17 @@ class NavigationServer:
         c = self.config
         if self._recovering is not None:
             return self._recover(x, y, yaw, occupancy)
+        if self._nudging:
+            return self._nudge(x, y, yaw)
         if self._recovery_anchor is not None and np.hypot(
                 x - self._recovery_anchor[0],
                 y - self._recovery_anchor[1]) >= c.recovery_reset_distance_m:
             self._recovery_index = 0  # got away: a later blockage starts the list over
             self._recovery_anchor = None
+        if self._stalled(x, y, yaw):
+            cmd = self._start_nudge(x, y, yaw, occupancy)
+            if cmd is not None:
+                return cmd
         if self._is_stuck(x, y, yaw):
             return self._start_recovery(x, y, yaw, occupancy, "the robot is not moving although "
                                         f"commanded to, for {c.stuck_timeout_s:g} s")
@@ -304,6 +343,87 @@ class NavigationServer:
         if len(self.path) == 0:
             return 0.0, 0.0
         return self._follow(x, y, yaw, dist_goal, occupancy)
+
+    # -- stalls -------------------------------------------------------------------------------
+    def _stalled(self, x: float, y: float, yaw: float) -> bool:
+        """Commanded to move, yet the pose has not changed (1 mm, 1 mrad) for
+        ``stall_timeout_s``: the footprint touches an obstacle. Free motion at the slowest
+        commands moves 2.5 mm or 10 mrad per 0.05 s step, so it never stalls."""
+        c = self.config
+        if c.stall_timeout_s <= 0:
+            return False
+        ref = self._stall_ref
+        v, w = self._last_cmd
+        commanded = abs(v) > 1e-6 or abs(w) > 1e-6
+        if (ref is None or not commanded or np.hypot(x - ref[0], y - ref[1]) > 1e-3
+                or abs(wrap_angle(yaw - ref[2])) > 1e-3):
+            self._stall_ref = (x, y, yaw) if commanded else None
+            self._stall_ref_s = self.time_s
+            self._stall_cmd = (v, w)
+            return False
+        return self.time_s - self._stall_ref_s >= c.stall_timeout_s
+
+    def _start_nudge(self, x: float, y: float, yaw: float,
+                     occupancy: OccupancyGrid) -> tuple[float, float] | None:
+        """A straight nudge away from the contact, where the map shows the strip free; None
+        when there is none to make (the stuck watchdog then starts the recovery behaviours)."""
+        c = self.config
+        self.num_stalls += 1
+        self._stall_ref = None
+        v_cmd = self._stall_cmd[0]
+        if v_cmd > 1e-6:
+            dirs: tuple[int, ...] = (-1,)
+        elif v_cmd < -1e-6:
+            dirs = (1,)
+        else:  # a turn on the spot: a corner touches; which one the map cannot tell
+            dirs = (1, -1) if self._nudges % 2 == 0 else (-1, 1)
+        what = "stalled; "
+        if self._nudges >= c.max_nudges_per_goal:
+            what += f"no nudge ({c.max_nudges_per_goal} this goal already)"
+            dirs = ()
+        half_l = 0.5 * c.footprint_length_m
+        for d in dirs:
+            x0, x1 = ((half_l, half_l + c.nudge_distance_m) if d > 0
+                      else (-half_l - c.nudge_distance_m, -half_l))
+            if self._strip_clear(x, y, yaw, x0, x1, occupancy):
+                self._nudges += 1
+                self.num_nudges += 1
+                self._nudging = d
+                self._nudge_start_s = self.time_s
+                self._nudge_start_pose = (x, y)
+                self._stuck_ref = (x, y, yaw)
+                self._stuck_ref_s = self.time_s
+                self.stall_log.append((self.time_s, x, y, yaw, what + (
+                    "nudge forwards" if d > 0 else "nudge backwards")))
+                log.info("navigation goal %d: stalled at (%.2f, %.2f, %.2f) commanding "
+                         "(%.2f, %.2f); nudging %s %.2f m", self._pursued.goal_id, x, y, yaw,
+                         self._stall_cmd[0], self._stall_cmd[1],
+                         "forwards" if d > 0 else "backwards", c.nudge_distance_m)
+                return self._nudge(x, y, yaw)
+        if dirs:
+            what += "no nudge (the map shows obstacles in the way)"
+        self.stall_log.append((self.time_s, x, y, yaw, what))
+        return None
+
+    def _nudge(self, x: float, y: float, yaw: float) -> tuple[float, float]:
+        """Drive straight until ``nudge_distance_m`` is covered or the nudge stalls too; then
+        replan with ``stall_clearance_m`` more clearance."""
+        c = self.config
+        x0, y0 = self._nudge_start_pose
+        elapsed = self.time_s - self._nudge_start_s
+        moved = float(np.hypot(x - x0, y - y0))
+        speed = c.backup_speed_mps
+        if moved >= c.nudge_distance_m - 1e-9 or elapsed >= 3.0 * c.nudge_distance_m / speed \
+                or (elapsed >= c.stall_timeout_s and moved < 1e-3):
+            self._nudging = 0
+            self._careful = True
+            self._stall_ref = None
+            self._stuck_ref = (x, y, yaw)
+            self._stuck_ref_s = self.time_s
+            self._clear_plan()
+            self._first_fail_s = None
+            return 0.0, 0.0
+        return self._nudging * speed, 0.0
 
     # -- recovery -----------------------------------------------------------------------------
     def _is_stuck(self, x: float, y: float, yaw: float) -> bool:
@@ -419,10 +539,18 @@ class NavigationServer:
         c = self.config
         g = self._pursued
         self._last_plan_s = self.time_s
-        self._costmap = build_costmap(occupancy, c.planner)
         self._last_block_check_s = self.time_s
         self.num_plans += 1
-        res = plan(occupancy, (x, y), (g.pose.x, g.pose.y), c.planner, self._costmap)
+        res = None
+        if self._careful and c.stall_clearance_m > 0:
+            r = c.planner.robot_radius_m + c.stall_clearance_m
+            careful = dataclasses.replace(c.planner, robot_radius_m=r, inflation_radius_m=max(
+                r, c.planner.inflation_radius_m))
+            self._costmap = build_costmap(occupancy, careful)
+            res = plan(occupancy, (x, y), (g.pose.x, g.pose.y), careful, self._costmap)
+        if res is None or not res.ok:
+            self._costmap = build_costmap(occupancy, c.planner)
+            res = plan(occupancy, (x, y), (g.pose.x, g.pose.y), c.planner, self._costmap)
         if not res.ok:
             self._clear_plan()
             self._last_plan_s = self.time_s

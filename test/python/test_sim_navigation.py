@@ -352,3 +352,79 @@ def test_front_check_turns_instead_of_driving_a_corner_into_a_wall():
     off.send_goal(Pose2D(x0, 3.5, np.pi / 2))
     off.path = server.path
     assert off._follow(*pose, 2.5, g)[0] > 0.0
+
+
+class _Posts:
+    """A collision model of thin posts (points) that the footprint box may not contain."""
+
+    def __init__(self, points):
+        self.points = np.asarray(points, float).reshape(-1, 2)
+        cfg = RobotConfig()
+        self.half_l, self.half_w = cfg.length_m / 2, cfg.width_m / 2
+
+    def collides(self, x, y, yaw):
+        p = self.points - (x, y)
+        c, s = np.cos(yaw), np.sin(yaw)
+        bx = c * p[:, 0] + s * p[:, 1]
+        by = -s * p[:, 0] + c * p[:, 1]
+        return bool(np.any((np.abs(bx) <= self.half_l) & (np.abs(by) <= self.half_w)))
+
+
+def _wedged_at_a_post(config=None):
+    """The robot at its goal's position, a wall segment 1 cm behind the left half of its rear
+    edge: the turn to the goal's yaw (left, +0.5 rad) swings the rear-left corner into it after
+    0.04 rad, the map shows the wall (so "back_up" is skipped) and the rotate recovery turns the
+    same way. As in the Small House's seed 7 (a rear corner at a diagonal wall)."""
+    wall = [(2.0 - 0.264, 2.0 + y) for y in np.arange(0.05, 0.5, 0.01)]
+    g = grid()
+    for x, y in wall:
+        cx, cy = g.geometry.world_to_cell(x, y)
+        g.data[int(cy), int(cx)] = OCCUPIED
+    robot = DiffDriveRobot(RobotConfig(), _Posts(wall), (2.0, 2.0, 0.0))
+    server = NavigationServer(config)
+    server.send_goal(Pose2D(2.05, 2.0, 0.5))
+    drive(server, robot, lambda t: g, max_s=120)
+    return server, robot
+
+
+def test_a_stalled_turn_is_nudged_free_and_the_goal_reached():
+    server, robot = _wedged_at_a_post()
+    assert server.state() == GoalState.SUCCEEDED, server.status_text()
+    assert server.num_stalls >= 1 and server.num_nudges >= 1
+    assert "nudge forwards" in server.stall_log[0][4]  # the strip behind holds the post
+    assert server.num_recoveries == 0
+    assert abs(np.angle(np.exp(1j * (robot.pose[2] - 0.5)))) <= server.config.yaw_goal_tolerance_rad
+    # without stall handling the same wedge runs the recovery list out and aborts
+    off, _ = _wedged_at_a_post(NavigationConfig(stall_timeout_s=0.0))
+    assert off.state() == GoalState.ABORTED and off.num_stalls == 0
+    assert "no progress after recovery" in off.status_text()
+
+
+def test_free_driving_never_stalls():
+    """Stall handling only acts on contact: a drive without any leaves its counters at 0 (so an
+    episode without contact drives exactly as with ``stall_timeout_s`` 0)."""
+    g = wall_with_gap(grid(), 3.0, 2.0, 3.5)
+    paths = []
+    for cfg in (NavigationConfig(), NavigationConfig(stall_timeout_s=0.0)):
+        server = NavigationServer(cfg)
+        robot = DiffDriveRobot(RobotConfig(), None, (1.0, 1.0, 0.0))
+        poses = []
+        for goal in (Pose2D(5.0, 1.0, -1.0), Pose2D(1.0, 3.0, 3.0)):
+            server.send_goal(goal)
+            t = 0.0
+            while t < 120 and server.state() in (GoalState.PENDING, GoalState.ACTIVE):
+                robot.set_cmd_vel(*server.step(0.05, robot.pose, g))
+                robot.step(0.05)
+                poses.append(robot.pose)
+                t += 0.05
+            assert server.state() == GoalState.SUCCEEDED
+        assert server.num_stalls == 0 and not server.stall_log
+        paths.append(np.array(poses))
+    assert paths[0].shape == paths[1].shape and np.array_equal(paths[0], paths[1])
+
+
+def test_stall_config_is_checked():
+    for bad in (dict(stall_timeout_s=-1.0), dict(nudge_distance_m=0.0),
+                dict(max_nudges_per_goal=-1), dict(stall_clearance_m=-0.1)):
+        with pytest.raises(Exception, match=next(iter(bad))):
+            NavigationConfig(**bad)
