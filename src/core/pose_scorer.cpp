@@ -199,6 +199,106 @@ std::vector<uint32_t> spatialOrder(const std::vector<ViewOrigin>& origins) {
   return order;
 }
 
+//! The per-call tables of RayFan::sumVisible() over the padded buffer's geometry (a border of
+//! `pad` blocking cells): each cell's value is (quantized score << shift) | 1 when it counts,
+//! else 0, so one 64-bit sum holds a run's score sum and count; blocking bitmaps by rows and by
+//! columns. Only buffer rows [row0, row1) are filled (those the poses can reach), and every
+//! cell of a row outside the grid's reachable rows [lo, hi) is a blocking border cell.
+struct IntervalTables {
+  std::unique_ptr<uint64_t[]> row_prefix, col_prefix, row_bits, col_bits;
+  IntervalGrid grid;
+  int shift = 0;
+};
+
+//! Bits for the count in the per-cell values: enough for every cell of the fan; 0 when the
+//! sums could overflow 64 bits (very long ranges), then the cell-by-cell path runs.
+int intervalShift(const RayFan& fan) {
+  const double n = static_cast<double>(fan.numOwned()) + 1.0;
+  int shift = 1;
+  while (std::ldexp(1.0, shift) <= n) ++shift;
+  const double bound = n * (PoseScorer::kScoreScale * std::ldexp(1.0, shift) + 1.0);
+  return bound < 0x1p63 ? shift : 0;
+}
+
+constexpr std::size_t kMaxIntervalCells = std::size_t{1} << 23;  // ~150 MB of tables
+
+void buildIntervals(IntervalTables& t, const OccupancyView& occ, const float* score, const uint8_t* conv,
+                    const uint8_t* blocking, int lo, int hi, int pad, int shift, int threads) {
+  const int W = occ.width(), H = occ.height();
+  const int bw = W + 2 * pad, bh = H + 2 * pad;
+  const int rw = (bw + 63) / 64, cw = (bh + 63) / 64;
+  const std::size_t rp_stride = static_cast<std::size_t>(bw) + 1;
+  t.row_prefix.reset(new uint64_t[static_cast<std::size_t>(bh) * rp_stride]);
+  t.col_prefix.reset(new uint64_t[(static_cast<std::size_t>(bh) + 1) * static_cast<std::size_t>(bw)]);
+  t.row_bits.reset(new uint64_t[static_cast<std::size_t>(bh) * rw]());
+  t.col_bits.reset(new uint64_t[static_cast<std::size_t>(bw) * cw]());
+  t.shift = shift;
+  t.grid = IntervalGrid{t.row_prefix.get(), t.col_prefix.get(), t.row_bits.get(), t.col_bits.get(), bw, bh, rw, cw,
+                        0, 0};
+  const int row0 = lo, row1 = hi + 2 * pad;  // buffer rows of grid rows [lo - pad, hi + pad)
+  const int8_t* o = occ.data();
+  uint64_t* const row_prefix = t.row_prefix.get();
+  uint64_t* const col_prefix = t.col_prefix.get();
+  uint64_t* const row_bits = t.row_bits.get();
+  uint64_t* const col_bits = t.col_bits.get();
+  // Rows, in blocks of 64 (a column-bitmap word belongs to one block).
+  const int blk0 = row0 >> 6, blk1 = (row1 - 1) >> 6;
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int blk = blk0; blk <= blk1; ++blk) {
+    for (int yb = std::max(row0, blk * 64); yb < std::min(row1, blk * 64 + 64); ++yb) {
+      const int gy = yb - pad;
+      const bool live = gy >= lo && gy < hi;
+      uint64_t* rp = row_prefix + static_cast<std::size_t>(yb) * rp_stride;
+      uint64_t* rb = row_bits + static_cast<std::size_t>(yb) * rw;
+      const uint64_t ybit = 1ull << (yb & 63);
+      const int yword = yb >> 6;
+      auto set_block = [&](int xb) {
+        rb[xb >> 6] |= 1ull << (xb & 63);
+        col_bits[static_cast<std::size_t>(xb) * cw + yword] |= ybit;
+      };
+      rp[0] = 0;
+      if (!live) {
+        for (int xb = 0; xb < bw; ++xb) {
+          rp[xb + 1] = 0;
+          set_block(xb);
+        }
+        continue;
+      }
+      for (int xb = 0; xb < pad; ++xb) {
+        rp[xb + 1] = 0;
+        set_block(xb);
+      }
+      uint64_t acc = 0;
+      const std::size_t base = static_cast<std::size_t>(gy) * static_cast<std::size_t>(W);
+      for (int x = 0; x < W; ++x) {
+        const std::size_t i = base + static_cast<std::size_t>(x);
+        const uint64_t v = conv[i] == 0 ? ((static_cast<uint64_t>(quantize(score[i])) << shift) | 1u) : 0u;
+        acc += v;
+        rp[pad + x + 1] = acc;
+        if (blocking[static_cast<uint8_t>(o[i])]) set_block(pad + x);
+      }
+      for (int xb = pad + W; xb < bw; ++xb) {
+        rp[xb + 1] = acc;
+        set_block(xb);
+      }
+    }
+  }
+  // Columns: prefix sums down the filled rows, from the row differences.
+  const int chunk = 256;
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int x0 = 0; x0 < bw; x0 += chunk) {
+    const int x1 = std::min(bw, x0 + chunk);
+    uint64_t* cp = col_prefix + static_cast<std::size_t>(row0) * bw;
+    std::fill(cp + x0, cp + x1, 0);
+    for (int yb = row0; yb < row1; ++yb) {
+      const uint64_t* rp = row_prefix + static_cast<std::size_t>(yb) * rp_stride;
+      const uint64_t* prev = col_prefix + static_cast<std::size_t>(yb) * bw;
+      uint64_t* next = col_prefix + static_cast<std::size_t>(yb + 1) * bw;
+      for (int x = x0; x < x1; ++x) next[x] = prev[x] + (rp[x + 1] - rp[x]);
+    }
+  }
+}
+
 //! Per-call state shared by all poses: the fan, the grids and, when packed, the packed words.
 struct CallFrame {
   const RayFan* fan;
@@ -210,6 +310,7 @@ struct CallFrame {
   const uint8_t* conv;
   std::unique_ptr<uint32_t[]> words;  // null: read the three grids directly
   int pad = 0;
+  std::unique_ptr<IntervalTables> intervals;  // set instead of words: RayFan::sumVisible
 
   //! Calls fn(ctx, sum) with the context and an empty sum for traversals from cell (cx, cy).
   template <class Fn>
@@ -233,7 +334,7 @@ struct CallFrame {
 //! Checks every score of the grid either way: throws std::invalid_argument on one outside [0, 1]
 //! (only after packing, which has no effect outside the frame).
 void packAndCheck(CallFrame& frame, const std::vector<ViewOrigin>& origins, double share_of_fan,
-                  int threads) {
+                  int threads, bool intervals = false) {
   const OccupancyView& occ = *frame.occupancy;
   const std::size_t width = static_cast<std::size_t>(occ.width());
   int lo = occ.height(), hi = -1;
@@ -253,7 +354,14 @@ void packAndCheck(CallFrame& frame, const std::vector<ViewOrigin>& origins, doub
     const double cells = static_cast<double>(hi - lo) * static_cast<double>(width + 2 * reach);
     const double visits =
         static_cast<double>(valid) * static_cast<double>(frame.fan->numCells()) * share_of_fan;
-    if (cells <= visits / 4) {
+    const int shift = intervals && frame.fan->intervalsValid() ? intervalShift(*frame.fan) : 0;
+    const std::size_t buffer_cells = (width + 2 * static_cast<std::size_t>(reach)) *
+                                     (static_cast<std::size_t>(occ.height()) + 2 * static_cast<std::size_t>(reach));
+    if (cells <= visits / 4 && shift > 0 && buffer_cells <= kMaxIntervalCells) {
+      frame.pad = reach;
+      frame.intervals.reset(new IntervalTables);
+      buildIntervals(*frame.intervals, occ, frame.score, frame.conv, frame.blocking, lo, hi, reach, shift, threads);
+    } else if (cells <= visits / 4) {
       frame.pad = reach;
       const std::size_t bw = width + 2 * static_cast<std::size_t>(reach);
       const std::size_t bh = static_cast<std::size_t>(occ.height()) + 2 * static_cast<std::size_t>(reach);
@@ -331,20 +439,21 @@ void PoseScorer::score(const OccupancyView& occupancy, const GridView<const floa
   const RayFan& fan = *prep.fan;
   const int threads = this->threads();
   CallFrame frame{&fan, prep.offsets.get(), prep.padded_offsets.get(), &occupancy, blocks_.data(),
-                  score_grid.data(), converged.data(), nullptr};
+                  score_grid.data(), converged.data(), nullptr, 0, nullptr};
   std::vector<ViewOrigin> origins(num_poses);
   for (std::size_t k = 0; k < num_poses; ++k) {
     origins[k] = viewOrigin(occupancy, frame.blocking, poses[3 * k], poses[3 * k + 1]);
   }
   const double hfov = config_.view.hfov_rad;
-  packAndCheck(frame, origins, std::min(1.0, hfov / (2 * M_PI)), threads);
+  packAndCheck(frame, origins, std::min(1.0, hfov / (2 * M_PI)), threads, config_.interval_sums);
   if (num_poses == 0) return;
   const GridGeometry& g = occupancy.geometry();
   const std::vector<uint32_t> order = spatialOrder(origins);
   const long n = static_cast<long>(num_poses);
 #pragma omp parallel num_threads(threads)
   {
-  std::vector<uint64_t> shadow(fan.shadowWords());
+  std::vector<uint64_t> shadow(frame.intervals ? 0 : fan.shadowWords());
+  IntervalScratch scratch;
 #pragma omp for schedule(dynamic, 16)
   for (long i = 0; i < n; ++i) {
     const std::size_t k = order[static_cast<std::size_t>(i)];
@@ -358,6 +467,17 @@ void PoseScorer::score(const OccupancyView& occupancy, const GridView<const floa
         count += 1;
       }
       const RankRange ranks = fan.ranksForCone(poses[3 * k + 2], hfov);
+      if (frame.intervals) {
+        IntervalGrid grid = frame.intervals->grid;
+        grid.origin_cx = origin.cx + frame.pad;
+        grid.origin_cy = origin.cy + frame.pad;
+        const uint64_t s = fan.sumVisible(grid, ranks, scratch);
+        const int shift = frame.intervals->shift;
+        sum_q += s >> shift;
+        count += s & ((uint64_t{1} << shift) - 1);
+        writeResult(out, k, sum_q, static_cast<uint32_t>(count));
+        continue;
+      }
       frame.withContext(origin.cx, origin.cy, [&](const auto& ctx, auto& sum) {
         fan.forEachVisible(ctx, ranks, shadow.data(), sum);
         sum_q += sum.q;
@@ -386,7 +506,7 @@ void PoseScorer::scoreHeadings(const OccupancyView& occupancy, const GridView<co
   const RayFan& fan = *prep.fan;
   const int threads = this->threads();
   CallFrame frame{&fan, prep.offsets.get(), prep.padded_offsets.get(), &occupancy, blocks_.data(),
-                  score_grid.data(), converged.data(), nullptr};
+                  score_grid.data(), converged.data(), nullptr, 0, nullptr};
   std::vector<ViewOrigin> origins(num_positions);
   for (std::size_t k = 0; k < num_positions; ++k) {
     origins[k] = viewOrigin(occupancy, frame.blocking, positions[2 * k], positions[2 * k + 1]);

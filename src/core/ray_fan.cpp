@@ -146,6 +146,7 @@ RayFan::RayFan(double max_range_cells, double min_range_cells)
   for (std::size_t r = 0; r < dirs.size(); ++r) rank_bearing_[r] = bearingOf(dirs[r].first, dirs[r].second);
   std::vector<SweepCell> tables = ranksAndExtents(cells, dirs);
   orderForSweep(cells, tables);
+  buildLines();
 }
 
 namespace {
@@ -272,6 +273,264 @@ std::vector<RayFan::SweepCell> RayFan::ranksAndExtents(const std::vector<Offset>
     out[i].hi = hi;
   }
   return out;
+}
+
+namespace {
+
+//! Whether rank r lies in the inclusive circular range [lo, hi].
+bool inExtent(uint32_t r, uint32_t lo, uint32_t hi) { return lo <= hi ? (r >= lo && r <= hi) : (r >= lo || r <= hi); }
+
+}  // namespace
+
+//! Step 5: the tables of sumVisible(), and the checks that make it exact. In each ring's
+//! non-corner cells (bearing order): at most one extent wraps through rank 0, the ring's first
+//! cell; after it, lo, hi and the ranks of counted cells never decrease (ranks strictly rise);
+//! every counted cell's rank lies in its own extent and in no other non-corner cell's extent of
+//! its ring (so those cells cannot hide one another, and the shadow before the ring decides
+//! them all). The lines: maximal runs of cells one row or column step apart, all counted or none.
+void RayFan::buildLines() {
+  intervals_valid_ = num_ranks_ > 0 && cells_.size() < kNoRank;
+  lines_.clear();
+  ring_lines_.clear();
+  line_of_.assign(cells_.size(), 0);
+  for (const Ring& ring : rings_) {
+    RingLines rl{static_cast<uint32_t>(lines_.size()), 0, kNoRank, ring.begin};
+    for (uint32_t i = ring.begin; i < ring.corners; ++i) {
+      const SweepCell& c = cells_[i];
+      if (c.lo > c.hi) {
+        if (i != ring.begin) intervals_valid_ = false;
+        rl.wrap = i;
+        rl.flat_begin = i + 1;
+      }
+      const bool counted = c.rank != kNoRank;
+      if (counted && !inExtent(c.rank, c.lo, c.hi)) intervals_valid_ = false;
+      if (i > rl.flat_begin) {
+        const SweepCell& p = cells_[i - 1];
+        if (c.lo < p.lo || c.hi < p.hi) intervals_valid_ = false;
+      }
+      const int sx = i > ring.begin ? dx_[i] - dx_[i - 1] : 9, sy = i > ring.begin ? dy_[i] - dy_[i - 1] : 9;
+      const bool unit = std::abs(sx) + std::abs(sy) == 1;
+      bool extend = false;
+      if (!lines_.empty() && i > ring.begin && unit) {
+        Line& l = lines_.back();
+        if (l.counted == counted) {
+          if (l.end - l.first == 1) {
+            l.sx = static_cast<int8_t>(sx);
+            l.sy = static_cast<int8_t>(sy);
+            extend = true;
+          } else {
+            extend = l.sx == sx && l.sy == sy;
+          }
+        }
+      }
+      if (extend) {
+        ++lines_.back().end;
+      } else {
+        lines_.push_back(Line{i, i + 1, dx_[i], dy_[i], 1, 0, counted});
+      }
+      line_of_[i] = static_cast<uint32_t>(lines_.size() - 1);
+    }
+    rl.line_end = static_cast<uint32_t>(lines_.size());
+    // Ranks: strictly rising after the wrapping cell, and in no other cell's extent.
+    std::vector<uint32_t> counted_cells;
+    for (uint32_t i = ring.begin; i < ring.corners; ++i) {
+      if (cells_[i].rank != kNoRank) counted_cells.push_back(i);
+    }
+    for (std::size_t a = 0; a < counted_cells.size(); ++a) {
+      const uint32_t i = counted_cells[a];
+      if (a > 0 && i > rl.flat_begin && counted_cells[a - 1] >= rl.flat_begin &&
+          !(cells_[i].rank > cells_[counted_cells[a - 1]].rank)) {
+        intervals_valid_ = false;
+      }
+    }
+    // Extents and ranks are monotone, so for a cell after the wrapping one the nearest counted
+    // cells on either side are the only ones whose ranks could lie in its extent; the wrapping
+    // cell is checked against every cell, both ways.
+    const uint32_t wrap_rank = rl.wrap != kNoRank ? cells_[rl.wrap].rank : kNoRank;
+    std::size_t a = 0;  // counted_cells[a] is the first counted cell >= i
+    for (uint32_t i = ring.begin; i < ring.corners; ++i) {
+      while (a < counted_cells.size() && counted_cells[a] < i) ++a;
+      const SweepCell& c = cells_[i];
+      if (i == rl.wrap) {
+        for (const uint32_t j : counted_cells) {
+          if (j != i && inExtent(cells_[j].rank, c.lo, c.hi)) intervals_valid_ = false;
+        }
+        continue;
+      }
+      if (wrap_rank != kNoRank && inExtent(wrap_rank, c.lo, c.hi)) intervals_valid_ = false;
+      const std::size_t after = a < counted_cells.size() && counted_cells[a] == i ? a + 1 : a;
+      if (a > 0 && inExtent(cells_[counted_cells[a - 1]].rank, c.lo, c.hi)) intervals_valid_ = false;
+      if (after < counted_cells.size() && inExtent(cells_[counted_cells[after]].rank, c.lo, c.hi)) {
+        intervals_valid_ = false;
+      }
+    }
+    ring_lines_.push_back(rl);
+  }
+}
+
+uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScratch& scratch) const {
+  const uint32_t M = num_ranks_;
+  if (ranks.count == 0 || M == 0) return 0;
+  if (ranks.count >= M) ranks = RankRange{0, M};
+  const uint32_t first = ranks.first, count = ranks.count;
+  auto& gaps = scratch.gaps;
+  auto& next = scratch.next;
+  auto& shades = scratch.shades;
+  gaps.assign(1, {0u, count - 1});
+  const int ox = g.origin_cx, oy = g.origin_cy;
+  const SweepCell* cells = cells_.data();
+  const double scale = kRingBins / (2 * kPiRad);
+  uint64_t total = 0;
+
+  auto rel = [&](uint32_t r) { return r >= first ? r - first : r + M - first; };
+  // An absolute circular extent as cone-relative pieces.
+  auto push_shade = [&](uint32_t lo, uint32_t hi) {
+    const uint32_t a = rel(lo), b = rel(hi);
+    if (a <= b) {
+      if (a < count) shades.emplace_back(a, std::min(b, count - 1));
+    } else {
+      shades.emplace_back(0u, std::min(b, count - 1));
+      if (a < count) shades.emplace_back(a, count - 1);
+    }
+  };
+  // gaps minus the union of shades (sorted here), into gaps.
+  auto apply_shades = [&]() {
+    if (shades.empty()) return;
+    if (shades.size() > 1) std::sort(shades.begin(), shades.end());
+    next.clear();
+    std::size_t si = 0;
+    const std::size_t ns = shades.size();
+    for (const auto& gap : gaps) {
+      uint32_t cur = gap.first;
+      const uint32_t b = gap.second;
+      while (si < ns && shades[si].second < cur) ++si;
+      std::size_t sj = si;
+      for (;;) {
+        if (sj >= ns || shades[sj].first > b) {
+          next.emplace_back(cur, b);
+          break;
+        }
+        if (shades[sj].first > cur) next.emplace_back(cur, shades[sj].first - 1);
+        if (shades[sj].second >= b) break;
+        cur = std::max(cur, shades[sj].second + 1);
+        ++sj;
+      }
+    }
+    gaps.swap(next);
+    shades.clear();
+  };
+  auto in_gaps = [&](uint32_t r) {
+    const uint32_t x = rel(r);
+    if (x >= count) return false;
+    for (const auto& gap : gaps) {
+      if (x < gap.first) return false;
+      if (x <= gap.second) return true;
+    }
+    return false;
+  };
+  // Blocking cells of line l's cells [j0, j1): shade their extents.
+  auto shade_blocking = [&](const Line& l, uint32_t j0, uint32_t j1) {
+    const int t0 = static_cast<int>(j0 - l.first), t1 = static_cast<int>(j1 - 1 - l.first);
+    const uint64_t* bits;
+    int p0, p1, base;
+    int step;
+    if (l.sy == 0) {
+      base = ox + l.dx0;
+      step = l.sx;
+      p0 = base + t0 * step;
+      p1 = base + t1 * step;
+      bits = g.row_bits + static_cast<std::ptrdiff_t>(oy + l.dy0) * g.row_words;
+    } else {
+      base = oy + l.dy0;
+      step = l.sy;
+      p0 = base + t0 * step;
+      p1 = base + t1 * step;
+      bits = g.col_bits + static_cast<std::ptrdiff_t>(ox + l.dx0) * g.col_words;
+    }
+    if (p0 > p1) std::swap(p0, p1);
+    const int w0 = p0 >> 6, w1 = p1 >> 6;
+    for (int w = w0; w <= w1; ++w) {
+      uint64_t word = bits[w];
+      if (w == w0) word &= ~0ull << (p0 & 63);
+      if (w == w1) word &= ~0ull >> (63 - (p1 & 63));
+      while (word) {
+        const int p = (w << 6) + __builtin_ctzll(word);
+        word &= word - 1;
+        const uint32_t j = l.first + static_cast<uint32_t>((p - base) * step);
+        push_shade(cells[j].lo, cells[j].hi);
+      }
+    }
+  };
+  auto cell_value = [&](uint32_t j) { return g.rowSum(oy + dy_[j], ox + dx_[j], ox + dx_[j]); };
+  auto cell_blocks = [&](uint32_t j) { return g.blocks(ox + dx_[j], oy + dy_[j]); };
+
+  for (std::size_t k = 0; k < rings_.size() && !gaps.empty(); ++k) {
+    const Ring& ring = rings_[k];
+    const RingLines& rl = ring_lines_[k];
+    const uint32_t* start = ring_bins_.data() + k * (kRingBins + 1);
+    auto piece = [&](uint32_t A, uint32_t B) {  // absolute, A <= B
+      if (rl.wrap != kNoRank) {
+        const SweepCell& c = cells[rl.wrap];
+        if (A <= c.hi || B >= c.lo) {
+          if (c.rank != kNoRank && c.rank >= A && c.rank <= B) total += cell_value(rl.wrap);
+          if (cell_blocks(rl.wrap)) push_shade(c.lo, c.hi);
+        }
+      }
+      long b0 = static_cast<long>(std::floor((rank_bearing_[A] - ring.half_extent_rad) * scale));
+      long b1 = static_cast<long>(std::floor((rank_bearing_[B] + ring.half_extent_rad) * scale)) + 1;
+      b0 = std::min<long>(std::max<long>(b0, 0), kRingBins);
+      b1 = std::min<long>(std::max<long>(b1, 0), kRingBins);
+      uint32_t i0 = std::max(start[b0], rl.flat_begin);
+      while (i0 < ring.corners && cells[i0].hi < A) ++i0;
+      uint32_t i1 = start[b1];
+      while (i1 > i0 && cells[i1 - 1].lo > B) --i1;
+      if (i0 >= i1) return;
+      for (uint32_t li = line_of_[i0];; ++li) {
+        const Line& l = lines_[li];
+        const uint32_t j0 = std::max(i0, l.first), j1 = std::min(i1, l.end);
+        if (l.counted) {
+          uint32_t c0 = j0, c1 = j1;
+          while (c0 < c1 && cells[c0].rank < A) ++c0;
+          while (c1 > c0 && cells[c1 - 1].rank > B) --c1;
+          if (c0 < c1) {
+            const int t0 = static_cast<int>(c0 - l.first), t1 = static_cast<int>(c1 - 1 - l.first);
+            if (l.sy == 0) {
+              int x0 = ox + l.dx0 + t0 * l.sx, x1 = ox + l.dx0 + t1 * l.sx;
+              if (x0 > x1) std::swap(x0, x1);
+              total += g.rowSum(oy + l.dy0, x0, x1);
+            } else {
+              int y0 = oy + l.dy0 + t0 * l.sy, y1 = oy + l.dy0 + t1 * l.sy;
+              if (y0 > y1) std::swap(y0, y1);
+              total += g.colSum(ox + l.dx0, y0, y1);
+            }
+          }
+        }
+        shade_blocking(l, j0, j1);
+        if (j1 >= i1) break;
+      }
+    };
+    for (const auto& gap : gaps) {
+      uint32_t A = first + gap.first, B = first + gap.second;
+      if (A >= M) A -= M;
+      if (B >= M) B -= M;
+      if (A <= B) {
+        piece(A, B);
+      } else {
+        piece(A, M - 1);
+        piece(0, B);
+      }
+    }
+    apply_shades();
+    for (uint32_t j = ring.corners; j < ring.end && !gaps.empty(); ++j) {
+      const SweepCell& c = cells[j];
+      if (c.rank != kNoRank && in_gaps(c.rank)) total += cell_value(j);
+      if (cell_blocks(j)) {
+        push_shade(c.lo, c.hi);
+        apply_shades();
+      }
+    }
+  }
+  return total;
 }
 
 RankRange RayFan::ranksForCone(double yaw_rad, double hfov_rad) const {

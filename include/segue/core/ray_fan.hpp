@@ -75,6 +75,42 @@ struct FanWalkContext {
   bool blocks(std::ptrdiff_t cell) const { return blocking[static_cast<uint8_t>(occupancy[cell])] != 0; }
 };
 
+//! Per-call tables for RayFan::sumVisible(): a padded buffer (a border of at least reachCells()
+//! blocking cells around the grid) described by prefix sums of a caller-chosen 64-bit value per
+//! cell along rows and along columns, and bitmaps of the blocking cells row by row and column by
+//! column. Sums are modulo 2^64, so a difference of two prefix sums is the exact sum of the
+//! cells between them whenever that sum fits 64 bits. Only the rows the sweeps can reach need
+//! valid entries.
+struct IntervalGrid {
+  const uint64_t* row_prefix = nullptr;  //!< height x (width + 1): [y][x] = sum of (0..x-1, y)
+  const uint64_t* col_prefix = nullptr;  //!< (height + 1) x width: [y][x] = sum of (x, 0..y-1)
+  const uint64_t* row_bits = nullptr;    //!< height x row_words: bit x of row y: (x, y) blocks
+  const uint64_t* col_bits = nullptr;    //!< width x col_words: bit y of column x: (x, y) blocks
+  int width = 0;                         //!< buffer width [cells]
+  int height = 0;                        //!< buffer height [cells]
+  int row_words = 0;
+  int col_words = 0;
+  int origin_cx = 0;  //!< origin cell in the buffer
+  int origin_cy = 0;
+
+  uint64_t rowSum(int y, int x0, int x1) const {  // cells x0..x1 (inclusive) of row y
+    const uint64_t* r = row_prefix + static_cast<std::ptrdiff_t>(y) * (width + 1);
+    return r[x1 + 1] - r[x0];
+  }
+  uint64_t colSum(int x, int y0, int y1) const {  // cells y0..y1 (inclusive) of column x
+    return col_prefix[static_cast<std::ptrdiff_t>(y1 + 1) * width + x] -
+           col_prefix[static_cast<std::ptrdiff_t>(y0) * width + x];
+  }
+  bool blocks(int x, int y) const {
+    return (row_bits[static_cast<std::ptrdiff_t>(y) * row_words + (x >> 6)] >> (x & 63)) & 1u;
+  }
+};
+
+//! Scratch of RayFan::sumVisible(), one per thread.
+struct IntervalScratch {
+  std::vector<std::pair<uint32_t, uint32_t>> gaps, next, shades;
+};
+
 //! The precomputed sweep tables for one (max range, min range) in cells. Immutable and shareable
 //! between threads; building one takes about 30 ms for a 100-cell range.
 class RayFan {
@@ -160,7 +196,39 @@ class RayFan {
     }
   }
 
+  //! Whether sumVisible() applies to this fan (its tables passed the checks made when it was
+  //! built: monotone extents and ranks within each ring, no cell of a ring holding the bearing
+  //! of another); false means callers must use forEachVisible().
+  bool intervalsValid() const { return intervals_valid_; }
+
+  //! The sum of the values of the cells forEachVisible() visits with counted = 1 for the same
+  //! cone, the origin excluded, computed from runs of cells instead of cell by cell: the lit
+  //! ranks of the cone are kept as a list of gaps; a ring's non-corner cells cannot hide one
+  //! another, so for each gap the ring's cells whose extents meet it are a run of consecutive
+  //! cells (found through the bearing bins), cut into straight lines of the grid; each line's
+  //! visible counted cells are summed with one difference of prefix sums, its blocking cells
+  //! found in the bitmaps shade their extents, and the ring's diagonal corners follow one by
+  //! one. Needs intervalsValid() and a padded grid.
+  uint64_t sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScratch& scratch) const;
+
  private:
+  //! A straight piece of a ring's non-corner cells in sweep order: cells [first, end), the first
+  //! at offset (dx0, dy0), each next one a step (sx, sy) along a row (sy = 0) or a column; all of
+  //! them in range (counted) or none.
+  struct Line {
+    uint32_t first;
+    uint32_t end;
+    int16_t dx0, dy0;
+    int8_t sx, sy;
+    bool counted;
+  };
+  struct RingLines {
+    uint32_t line_begin;  // lines_[line_begin, line_end) cover the ring's cells [begin, corners)
+    uint32_t line_end;
+    uint32_t wrap;        // the non-corner cell whose extent wraps through rank 0, or kNoRank
+    uint32_t flat_begin;  // first non-corner cell after it (extents monotone from here)
+  };
+  void buildLines();
   struct Ring {
     uint32_t begin;          // first cell of the ring (bearing order, corners excluded)
     uint32_t corners;        // first of its diagonal corners (swept last)
@@ -360,6 +428,10 @@ class RayFan {
   std::vector<double> rank_bearing_;
   std::vector<Ring> rings_;
   std::vector<uint32_t> ring_bins_;  // per ring, kRingBins + 1 cell indices: first cell of each bin
+  bool intervals_valid_ = false;
+  std::vector<Line> lines_;
+  std::vector<RingLines> ring_lines_;
+  std::vector<uint32_t> line_of_;  // per cell, its line (non-corner cells)
 };
 
 }  // namespace segue
