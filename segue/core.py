@@ -208,9 +208,18 @@ class PoseScorer:
     ray fan for the grid's resolution between calls.
     """
 
-    def __init__(self, config: PoseScorerConfig | None = None) -> None:
+    def __init__(self, config: PoseScorerConfig | None = None, *, interval_sums: bool = True) -> None:
+        """``interval_sums=False`` scores cell by cell (the reference path of the tests and
+        bench/bench_scoring.py); the default sums runs of cells with prefix sums. Results are
+        the same, bit for bit."""
         self.config = PoseScorerConfig() if config is None else config
-        self._scorer = _core.PoseScorer(self.config.to_core())
+        core_config = self.config.to_core()
+        if not interval_sums:
+            core_config = _core.PoseScorerConfig(
+                core_config.view, core_config.min_visible_cells, core_config.num_threads,
+                interval_sums=False,
+            )
+        self._scorer = _core.PoseScorer(core_config)
 
     @property
     def threads(self) -> int:

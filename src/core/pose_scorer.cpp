@@ -199,16 +199,35 @@ std::vector<uint32_t> spatialOrder(const std::vector<ViewOrigin>& origins) {
   return order;
 }
 
+}  // namespace
+
 //! The per-call tables of RayFan::sumVisible() over the padded buffer's geometry (a border of
 //! `pad` blocking cells): each cell's value is (quantized score << shift) | 1 when it counts,
 //! else 0, so one 64-bit sum holds a run's score sum and count; blocking bitmaps by rows and by
 //! columns. Only buffer rows [row0, row1) are filled (those the poses can reach), and every
-//! cell of a row outside the grid's reachable rows [lo, hi) is a blocking border cell.
-struct IntervalTables {
-  std::unique_ptr<uint64_t[]> row_prefix, col_prefix, row_bits, col_bits;
+//! cell of a row outside the grid's reachable rows [lo, hi) is a blocking border cell. The
+//! vectors are kept by the scorer between calls (no page faults on every call).
+struct PoseScorerIntervalTables {
+  std::vector<uint64_t> row_prefix, col_prefix, row_bits, col_bits;
   IntervalGrid grid;
   int shift = 0;
 };
+
+namespace {
+
+using IntervalTables = PoseScorerIntervalTables;
+
+//! a[i] bit j -> a[j] bit i (bit 0 the least significant): a 64 x 64 bit matrix transposed.
+void transpose64(uint64_t* a) {
+  uint64_t m = 0x00000000ffffffffull;
+  for (int j = 32; j != 0; j >>= 1, m ^= (m << j)) {
+    for (int k = 0; k < 64; k = ((k | j) + 1) & ~j) {
+      const uint64_t t = ((a[k] >> j) ^ a[k | j]) & m;
+      a[k] ^= t << j;
+      a[k | j] ^= t;
+    }
+  }
+}
 
 //! Bits for the count in the per-cell values: enough for every cell of the fan; 0 when the
 //! sums could overflow 64 bits (very long ranges), then the cell-by-cell path runs.
@@ -228,59 +247,61 @@ void buildIntervals(IntervalTables& t, const OccupancyView& occ, const float* sc
   const int bw = W + 2 * pad, bh = H + 2 * pad;
   const int rw = (bw + 63) / 64, cw = (bh + 63) / 64;
   const std::size_t rp_stride = static_cast<std::size_t>(bw) + 1;
-  t.row_prefix.reset(new uint64_t[static_cast<std::size_t>(bh) * rp_stride]);
-  t.col_prefix.reset(new uint64_t[(static_cast<std::size_t>(bh) + 1) * static_cast<std::size_t>(bw)]);
-  t.row_bits.reset(new uint64_t[static_cast<std::size_t>(bh) * rw]());
-  t.col_bits.reset(new uint64_t[static_cast<std::size_t>(bw) * cw]());
+  auto fit = [](std::vector<uint64_t>& v, std::size_t n) {
+    if (v.size() < n) v.resize(n);
+  };
+  fit(t.row_prefix, static_cast<std::size_t>(bh) * rp_stride);
+  fit(t.col_prefix, (static_cast<std::size_t>(bh) + 1) * static_cast<std::size_t>(bw));
+  fit(t.row_bits, static_cast<std::size_t>(cw) * 64 * rw);  // whole 64-row blocks
+  fit(t.col_bits, static_cast<std::size_t>(rw) * 64 * cw);  // whole 64-column blocks
   t.shift = shift;
-  t.grid = IntervalGrid{t.row_prefix.get(), t.col_prefix.get(), t.row_bits.get(), t.col_bits.get(), bw, bh, rw, cw,
-                        0, 0};
+  t.grid = IntervalGrid{t.row_prefix.data(), t.col_prefix.data(), t.row_bits.data(), t.col_bits.data(), bw, bh, rw,
+                        cw, 0, 0};
   const int row0 = lo, row1 = hi + 2 * pad;  // buffer rows of grid rows [lo - pad, hi + pad)
   const int8_t* o = occ.data();
-  uint64_t* const row_prefix = t.row_prefix.get();
-  uint64_t* const col_prefix = t.col_prefix.get();
-  uint64_t* const row_bits = t.row_bits.get();
-  uint64_t* const col_bits = t.col_bits.get();
-  // Rows, in blocks of 64 (a column-bitmap word belongs to one block).
+  uint64_t* const row_prefix = t.row_prefix.data();
+  uint64_t* const col_prefix = t.col_prefix.data();
+  uint64_t* const row_bits = t.row_bits.data();
+  uint64_t* const col_bits = t.col_bits.data();
+  // Rows: prefix sums and blocking bits, every word of every filled row written.
+#pragma omp parallel for schedule(static) num_threads(threads)
+  for (int yb = row0; yb < row1; ++yb) {
+    const int gy = yb - pad;
+    const bool live = gy >= lo && gy < hi;
+    uint64_t* rp = row_prefix + static_cast<std::size_t>(yb) * rp_stride;
+    uint64_t* rb = row_bits + static_cast<std::size_t>(yb) * rw;
+    rp[0] = 0;
+    if (!live) {
+      std::fill(rp + 1, rp + bw + 1, 0);
+      std::fill(rb, rb + rw, ~0ull);
+      continue;
+    }
+    std::fill(rp + 1, rp + pad + 1, 0);
+    std::fill(rb, rb + rw, 0);
+    uint64_t acc = 0;
+    const std::size_t base = static_cast<std::size_t>(gy) * static_cast<std::size_t>(W);
+    for (int x = 0; x < W; ++x) {
+      const std::size_t i = base + static_cast<std::size_t>(x);
+      const uint64_t v = conv[i] == 0 ? ((static_cast<uint64_t>(quantize(score[i])) << shift) | 1u) : 0u;
+      acc += v;
+      rp[pad + x + 1] = acc;
+      const int xb = pad + x;
+      rb[xb >> 6] |= static_cast<uint64_t>(blocking[static_cast<uint8_t>(o[i])] != 0) << (xb & 63);
+    }
+    std::fill(rp + pad + W + 1, rp + bw + 1, acc);
+    for (int xb = 0; xb < pad; ++xb) rb[xb >> 6] |= 1ull << (xb & 63);
+    for (int xb = pad + W; xb < bw; ++xb) rb[xb >> 6] |= 1ull << (xb & 63);
+  }
+  // Column bits: the row bits transposed 64 x 64 at a time (rows outside [row0, row1) of a
+  // block carry stale bits that no sweep reads).
   const int blk0 = row0 >> 6, blk1 = (row1 - 1) >> 6;
 #pragma omp parallel for schedule(static) num_threads(threads)
   for (int blk = blk0; blk <= blk1; ++blk) {
-    for (int yb = std::max(row0, blk * 64); yb < std::min(row1, blk * 64 + 64); ++yb) {
-      const int gy = yb - pad;
-      const bool live = gy >= lo && gy < hi;
-      uint64_t* rp = row_prefix + static_cast<std::size_t>(yb) * rp_stride;
-      uint64_t* rb = row_bits + static_cast<std::size_t>(yb) * rw;
-      const uint64_t ybit = 1ull << (yb & 63);
-      const int yword = yb >> 6;
-      auto set_block = [&](int xb) {
-        rb[xb >> 6] |= 1ull << (xb & 63);
-        col_bits[static_cast<std::size_t>(xb) * cw + yword] |= ybit;
-      };
-      rp[0] = 0;
-      if (!live) {
-        for (int xb = 0; xb < bw; ++xb) {
-          rp[xb + 1] = 0;
-          set_block(xb);
-        }
-        continue;
-      }
-      for (int xb = 0; xb < pad; ++xb) {
-        rp[xb + 1] = 0;
-        set_block(xb);
-      }
-      uint64_t acc = 0;
-      const std::size_t base = static_cast<std::size_t>(gy) * static_cast<std::size_t>(W);
-      for (int x = 0; x < W; ++x) {
-        const std::size_t i = base + static_cast<std::size_t>(x);
-        const uint64_t v = conv[i] == 0 ? ((static_cast<uint64_t>(quantize(score[i])) << shift) | 1u) : 0u;
-        acc += v;
-        rp[pad + x + 1] = acc;
-        if (blocking[static_cast<uint8_t>(o[i])]) set_block(pad + x);
-      }
-      for (int xb = pad + W; xb < bw; ++xb) {
-        rp[xb + 1] = acc;
-        set_block(xb);
-      }
+    uint64_t a[64];
+    for (int cb = 0; cb < rw; ++cb) {
+      for (int i = 0; i < 64; ++i) a[i] = row_bits[(static_cast<std::size_t>(blk) * 64 + i) * rw + cb];
+      transpose64(a);
+      for (int j = 0; j < 64; ++j) col_bits[(static_cast<std::size_t>(cb) * 64 + j) * cw + blk] = a[j];
     }
   }
   // Columns: prefix sums down the filled rows, from the row differences.
@@ -310,7 +331,7 @@ struct CallFrame {
   const uint8_t* conv;
   std::unique_ptr<uint32_t[]> words;  // null: read the three grids directly
   int pad = 0;
-  std::unique_ptr<IntervalTables> intervals;  // set instead of words: RayFan::sumVisible
+  std::shared_ptr<IntervalTables> intervals;  // set instead of words: RayFan::sumVisible
 
   //! Calls fn(ctx, sum) with the context and an empty sum for traversals from cell (cx, cy).
   template <class Fn>
@@ -334,7 +355,7 @@ struct CallFrame {
 //! Checks every score of the grid either way: throws std::invalid_argument on one outside [0, 1]
 //! (only after packing, which has no effect outside the frame).
 void packAndCheck(CallFrame& frame, const std::vector<ViewOrigin>& origins, double share_of_fan,
-                  int threads, bool intervals = false) {
+                  int threads, std::shared_ptr<IntervalTables>* intervals = nullptr) {
   const OccupancyView& occ = *frame.occupancy;
   const std::size_t width = static_cast<std::size_t>(occ.width());
   int lo = occ.height(), hi = -1;
@@ -359,7 +380,7 @@ void packAndCheck(CallFrame& frame, const std::vector<ViewOrigin>& origins, doub
                                      (static_cast<std::size_t>(occ.height()) + 2 * static_cast<std::size_t>(reach));
     if (cells <= visits / 4 && shift > 0 && buffer_cells <= kMaxIntervalCells) {
       frame.pad = reach;
-      frame.intervals.reset(new IntervalTables);
+      frame.intervals = *intervals ? std::move(*intervals) : std::make_shared<IntervalTables>();
       buildIntervals(*frame.intervals, occ, frame.score, frame.conv, frame.blocking, lo, hi, reach, shift, threads);
     } else if (cells <= visits / 4) {
       frame.pad = reach;
@@ -445,7 +466,13 @@ void PoseScorer::score(const OccupancyView& occupancy, const GridView<const floa
     origins[k] = viewOrigin(occupancy, frame.blocking, poses[3 * k], poses[3 * k + 1]);
   }
   const double hfov = config_.view.hfov_rad;
-  packAndCheck(frame, origins, std::min(1.0, hfov / (2 * M_PI)), threads, config_.interval_sums);
+  std::shared_ptr<IntervalTables> spare;  // the tables of an earlier call, reused
+  if (config_.interval_sums) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    spare = std::move(spare_tables_);
+  }
+  packAndCheck(frame, origins, std::min(1.0, hfov / (2 * M_PI)), threads,
+               config_.interval_sums ? &spare : nullptr);
   if (num_poses == 0) return;
   const GridGeometry& g = occupancy.geometry();
   const std::vector<uint32_t> order = spatialOrder(origins);
@@ -486,6 +513,10 @@ void PoseScorer::score(const OccupancyView& occupancy, const GridView<const floa
     }
     writeResult(out, k, sum_q, static_cast<uint32_t>(count));
   }
+  }
+  if (frame.intervals) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    spare_tables_ = std::move(frame.intervals);
   }
 }
 

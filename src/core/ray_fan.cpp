@@ -293,8 +293,13 @@ void RayFan::buildLines() {
   lines_.clear();
   ring_lines_.clear();
   line_of_.assign(cells_.size(), 0);
+  rank_bin_.resize(num_ranks_);
+  for (uint32_t r = 0; r < num_ranks_; ++r) {
+    rank_bin_[r] = static_cast<int32_t>(std::floor(rank_bearing_[r] * (kRingBins / (2 * kPiRad))));
+  }
   for (const Ring& ring : rings_) {
-    RingLines rl{static_cast<uint32_t>(lines_.size()), 0, kNoRank, ring.begin};
+    RingLines rl{static_cast<uint32_t>(lines_.size()), 0, kNoRank, ring.begin,
+                 static_cast<int32_t>(std::ceil(ring.half_extent_rad * kRingBins / (2 * kPiRad))) + 1};
     for (uint32_t i = ring.begin; i < ring.corners; ++i) {
       const SweepCell& c = cells_[i];
       if (c.lo > c.hi) {
@@ -375,11 +380,16 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
   const uint32_t first = ranks.first, count = ranks.count;
   auto& gaps = scratch.gaps;
   auto& next = scratch.next;
-  auto& shades = scratch.shades;
+  auto& shade_buf = scratch.shades;
+  if (shade_buf.size() < 64) shade_buf.resize(64);
+  std::size_t ns = 0;
+  auto add_shade = [&](uint32_t a, uint32_t b) {
+    if (SEGUE_UNLIKELY(ns == shade_buf.size())) shade_buf.resize(2 * ns);
+    shade_buf[ns++] = {a, b};
+  };
   gaps.assign(1, {0u, count - 1});
   const int ox = g.origin_cx, oy = g.origin_cy;
   const SweepCell* cells = cells_.data();
-  const double scale = kRingBins / (2 * kPiRad);
   uint64_t total = 0;
 
   auto rel = [&](uint32_t r) { return r >= first ? r - first : r + M - first; };
@@ -387,19 +397,19 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
   auto push_shade = [&](uint32_t lo, uint32_t hi) {
     const uint32_t a = rel(lo), b = rel(hi);
     if (a <= b) {
-      if (a < count) shades.emplace_back(a, std::min(b, count - 1));
+      if (a < count) add_shade(a, std::min(b, count - 1));
     } else {
-      shades.emplace_back(0u, std::min(b, count - 1));
-      if (a < count) shades.emplace_back(a, count - 1);
+      add_shade(0u, std::min(b, count - 1));
+      if (a < count) add_shade(a, count - 1);
     }
   };
   // gaps minus the union of shades (sorted here), into gaps.
   auto apply_shades = [&]() {
-    if (shades.empty()) return;
-    if (shades.size() > 1) std::sort(shades.begin(), shades.end());
+    if (ns == 0) return;
+    auto* shades = shade_buf.data();
+    if (ns > 1) std::sort(shades, shades + ns);
     next.clear();
     std::size_t si = 0;
-    const std::size_t ns = shades.size();
     for (const auto& gap : gaps) {
       uint32_t cur = gap.first;
       const uint32_t b = gap.second;
@@ -417,7 +427,20 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
       }
     }
     gaps.swap(next);
-    shades.clear();
+    ns = 0;
+  };
+  // Whether the cells of an absolute circular extent meet a gap.
+  auto meets_gaps = [&](uint32_t lo, uint32_t hi) {
+    uint32_t a = rel(lo), b = rel(hi);
+    auto overlaps = [&](uint32_t x, uint32_t y) {
+      for (const auto& gap : gaps) {
+        if (gap.first > y) return false;
+        if (gap.second >= x) return true;
+      }
+      return false;
+    };
+    if (a <= b) return a < count && overlaps(a, std::min(b, count - 1));
+    return overlaps(0, std::min(b, count - 1)) || (a < count && overlaps(a, count - 1));
   };
   auto in_gaps = [&](uint32_t r) {
     const uint32_t x = rel(r);
@@ -476,10 +499,9 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
           if (cell_blocks(rl.wrap)) push_shade(c.lo, c.hi);
         }
       }
-      long b0 = static_cast<long>(std::floor((rank_bearing_[A] - ring.half_extent_rad) * scale));
-      long b1 = static_cast<long>(std::floor((rank_bearing_[B] + ring.half_extent_rad) * scale)) + 1;
-      b0 = std::min<long>(std::max<long>(b0, 0), kRingBins);
-      b1 = std::min<long>(std::max<long>(b1, 0), kRingBins);
+      // Bins by integer arithmetic, one bin wider each way than the bearings need (rounding).
+      const int32_t b0 = std::min<int32_t>(std::max<int32_t>(rank_bin_[A] - rl.half_bins, 0), kRingBins);
+      const int32_t b1 = std::min<int32_t>(std::max<int32_t>(rank_bin_[B] + rl.half_bins + 1, 0), kRingBins);
       uint32_t i0 = std::max(start[b0], rl.flat_begin);
       while (i0 < ring.corners && cells[i0].hi < A) ++i0;
       uint32_t i1 = start[b1];
@@ -523,6 +545,7 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
     apply_shades();
     for (uint32_t j = ring.corners; j < ring.end && !gaps.empty(); ++j) {
       const SweepCell& c = cells[j];
+      if (!meets_gaps(c.lo, c.hi)) continue;  // it neither counts nor shades a lit rank
       if (c.rank != kNoRank && in_gaps(c.rank)) total += cell_value(j);
       if (cell_blocks(j)) {
         push_shade(c.lo, c.hi);

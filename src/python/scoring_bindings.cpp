@@ -33,16 +33,21 @@ GridArgs check_grids(const py::handle& occupancy, const GridGeometry& geometry,
 void def_scoring_bindings(py::module_& m) {
   py::class_<PoseScorerConfig>(m, "PoseScorerConfig",
                                "Pose scoring settings (C++ twin of segue.core.PoseScorerConfig).")
-      .def(py::init([](const ViewMaskConfig& view, int min_visible_cells, int num_threads) {
+      .def(py::init([](const ViewMaskConfig& view, int min_visible_cells, int num_threads, bool interval_sums) {
              PoseScorerConfig c;
              c.view = view;
              c.min_visible_cells = min_visible_cells;
              c.num_threads = num_threads;
+             c.interval_sums = interval_sums;
              c.checkValid();
              return c;
            }),
            py::arg("view"), py::arg("min_visible_cells"), py::arg("num_threads"),
+           py::arg("interval_sums") = true,
            "Make a config; ValueError naming the field when one is out of range.")
+      .def_readonly("interval_sums", &PoseScorerConfig::interval_sums,
+                    "True: score() sums visible cells by runs (prefix sums, the fast path); False: "
+                    "cell by cell (the reference path). Same results either way.")
       .def_readonly("view", &PoseScorerConfig::view, "The ViewMaskConfig poses see with.")
       .def_readonly("min_visible_cells", &PoseScorerConfig::min_visible_cells,
                     "Poses seeing fewer visible non-converged cells score 0 [cells].")

@@ -24,6 +24,8 @@
 
 namespace segue {
 
+struct PoseScorerIntervalTables;  // pose_scorer.cpp: the per-call tables of the interval sums
+
 struct PoseScorerConfig {
   ViewMaskConfig view;        //!< what a pose sees
   int min_visible_cells = 1;  //!< fewer visible non-converged cells than this: mean 0 [cells]
@@ -89,6 +91,9 @@ class PoseScorer {
   mutable std::mutex mutex_;
   mutable Prepared prepared_;
   mutable int prepared_width_ = -1;
+  //! The interval sums' tables of the last call, reused by the next (guarded by mutex_; a call
+  //! running beside another one builds its own).
+  mutable std::shared_ptr<PoseScorerIntervalTables> spare_tables_;
 };
 
 }  // namespace segue

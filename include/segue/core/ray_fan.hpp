@@ -109,6 +109,7 @@ struct IntervalGrid {
 //! Scratch of RayFan::sumVisible(), one per thread.
 struct IntervalScratch {
   std::vector<std::pair<uint32_t, uint32_t>> gaps, next, shades;
+  std::size_t num_shades = 0;
 };
 
 //! The precomputed sweep tables for one (max range, min range) in cells. Immutable and shareable
@@ -227,6 +228,7 @@ class RayFan {
     uint32_t line_end;
     uint32_t wrap;        // the non-corner cell whose extent wraps through rank 0, or kNoRank
     uint32_t flat_begin;  // first non-corner cell after it (extents monotone from here)
+    int32_t half_bins;    // the ring's widest half extent in bearing bins, rounded up, plus one
   };
   void buildLines();
   struct Ring {
@@ -432,6 +434,7 @@ class RayFan {
   std::vector<Line> lines_;
   std::vector<RingLines> ring_lines_;
   std::vector<uint32_t> line_of_;  // per cell, its line (non-corner cells)
+  std::vector<int32_t> rank_bin_;  // per rank, floor(bearing * kRingBins / (2 pi))
 };
 
 }  // namespace segue
