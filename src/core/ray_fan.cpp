@@ -373,11 +373,13 @@ void RayFan::buildLines() {
   }
 }
 
-uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScratch& scratch) const {
+void RayFan::sumVisibleSegments(const IntervalGrid& g, uint32_t first, uint32_t count, const uint32_t* segment_ends,
+                                uint32_t num_segments, uint64_t* sums, IntervalScratch& scratch) const {
   const uint32_t M = num_ranks_;
-  if (ranks.count == 0 || M == 0) return 0;
-  if (ranks.count >= M) ranks = RankRange{0, M};
-  const uint32_t first = ranks.first, count = ranks.count;
+  for (uint32_t j = 0; j < num_segments; ++j) sums[j] = 0;
+  if (count == 0 || M == 0) return;
+  count = std::min(count, M);
+  first %= M;
   auto& gaps = scratch.gaps;
   auto& next = scratch.next;
   auto& shade_buf = scratch.shades;
@@ -387,10 +389,14 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
     if (SEGUE_UNLIKELY(ns == shade_buf.size())) shade_buf.resize(2 * ns);
     shade_buf[ns++] = {a, b};
   };
-  gaps.assign(1, {0u, count - 1});
+  gaps.clear();
+  for (uint32_t j = 0, lo = 0; j < num_segments; ++j) {
+    const uint32_t end = std::min(segment_ends[j], count);
+    if (end > lo) gaps.push_back({lo, end - 1, j});
+    lo = std::max(lo, end);
+  }
   const int ox = g.origin_cx, oy = g.origin_cy;
   const SweepCell* cells = cells_.data();
-  uint64_t total = 0;
 
   auto rel = [&](uint32_t r) { return r >= first ? r - first : r + M - first; };
   // An absolute circular extent as cone-relative pieces.
@@ -411,16 +417,16 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
     next.clear();
     std::size_t si = 0;
     for (const auto& gap : gaps) {
-      uint32_t cur = gap.first;
-      const uint32_t b = gap.second;
+      uint32_t cur = gap.lo;
+      const uint32_t b = gap.hi;
       while (si < ns && shades[si].second < cur) ++si;
       std::size_t sj = si;
       for (;;) {
         if (sj >= ns || shades[sj].first > b) {
-          next.emplace_back(cur, b);
+          next.push_back({cur, b, gap.seg});
           break;
         }
-        if (shades[sj].first > cur) next.emplace_back(cur, shades[sj].first - 1);
+        if (shades[sj].first > cur) next.push_back({cur, shades[sj].first - 1, gap.seg});
         if (shades[sj].second >= b) break;
         cur = std::max(cur, shades[sj].second + 1);
         ++sj;
@@ -434,22 +440,22 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
     uint32_t a = rel(lo), b = rel(hi);
     auto overlaps = [&](uint32_t x, uint32_t y) {
       for (const auto& gap : gaps) {
-        if (gap.first > y) return false;
-        if (gap.second >= x) return true;
+        if (gap.lo > y) return false;
+        if (gap.hi >= x) return true;
       }
       return false;
     };
     if (a <= b) return a < count && overlaps(a, std::min(b, count - 1));
     return overlaps(0, std::min(b, count - 1)) || (a < count && overlaps(a, count - 1));
   };
-  auto in_gaps = [&](uint32_t r) {
+  auto in_gaps = [&](uint32_t r) -> uint64_t* {  // the sum of the gap holding rank r, or null
     const uint32_t x = rel(r);
-    if (x >= count) return false;
+    if (x >= count) return nullptr;
     for (const auto& gap : gaps) {
-      if (x < gap.first) return false;
-      if (x <= gap.second) return true;
+      if (x < gap.lo) return nullptr;
+      if (x <= gap.hi) return sums + gap.seg;
     }
-    return false;
+    return nullptr;
   };
   // Blocking cells of line l's cells [j0, j1): shade their extents.
   auto shade_blocking = [&](const Line& l, uint32_t j0, uint32_t j1) {
@@ -491,7 +497,24 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
     const Ring& ring = rings_[k];
     const RingLines& rl = ring_lines_[k];
     const uint32_t* start = ring_bins_.data() + k * (kRingBins + 1);
-    auto piece = [&](uint32_t A, uint32_t B) {  // absolute, A <= B
+    auto piece = [&](uint32_t A, uint32_t B, uint64_t& total) {  // absolute, A <= B
+      // Prefetches (hints only, no effect on results): the bins of ring k + 2 and the cells of
+      // ring k + 1 that the same ranks will look up.
+      if (k + 2 < rings_.size()) {
+        const uint32_t* s2 = start + 2 * (kRingBins + 1);
+        const int32_t h2 = ring_lines_[k + 2].half_bins;
+        __builtin_prefetch(s2 + std::max<int32_t>(rank_bin_[A] - h2, 0));
+        __builtin_prefetch(s2 + std::min<int32_t>(rank_bin_[B] + h2 + 1, kRingBins));
+      }
+      if (k + 1 < rings_.size()) {
+        const uint32_t* s1 = start + (kRingBins + 1);
+        const int32_t h1 = ring_lines_[k + 1].half_bins;
+        const uint32_t n0 = s1[std::max<int32_t>(rank_bin_[A] - h1, 0)];
+        const uint32_t n1 = s1[std::min<int32_t>(rank_bin_[B] + h1 + 1, kRingBins)];
+        __builtin_prefetch(cells + n0);
+        __builtin_prefetch(line_of_.data() + n0);
+        __builtin_prefetch(cells + std::max<uint32_t>(n1, 1) - 1);
+      }
       if (rl.wrap != kNoRank) {
         const SweepCell& c = cells[rl.wrap];
         if (A <= c.hi || B >= c.lo) {
@@ -520,10 +543,24 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
               int x0 = ox + l.dx0 + t0 * l.sx, x1 = ox + l.dx0 + t1 * l.sx;
               if (x0 > x1) std::swap(x0, x1);
               total += g.rowSum(oy + l.dy0, x0, x1);
+              // The same bearings one ring further out (a hint for the next ring's reads).
+              const int r = std::max(std::abs(l.dy0), 1);
+              const int ny = oy + l.dy0 + (l.dy0 > 0 ? 1 : -1);
+              const int nx0 = ox + (x0 - ox) * (r + 1) / r, nx1 = ox + (x1 + 1 - ox) * (r + 1) / r;
+              const uint64_t* nrow = g.row_prefix + static_cast<std::ptrdiff_t>(ny) * (g.width + 1);
+              __builtin_prefetch(nrow + nx0);
+              __builtin_prefetch(nrow + nx1);
+              __builtin_prefetch(g.row_bits + static_cast<std::ptrdiff_t>(ny) * g.row_words + (nx0 >> 6));
             } else {
               int y0 = oy + l.dy0 + t0 * l.sy, y1 = oy + l.dy0 + t1 * l.sy;
               if (y0 > y1) std::swap(y0, y1);
               total += g.colSum(ox + l.dx0, y0, y1);
+              const int r = std::max(std::abs(l.dx0), 1);
+              const int nx = ox + l.dx0 + (l.dx0 > 0 ? 1 : -1);
+              const int ny0 = oy + (y0 - oy) * (r + 1) / r, ny1 = oy + (y1 + 1 - oy) * (r + 1) / r;
+              __builtin_prefetch(g.col_prefix + static_cast<std::ptrdiff_t>(ny0) * g.width + nx);
+              __builtin_prefetch(g.col_prefix + static_cast<std::ptrdiff_t>(ny1) * g.width + nx);
+              __builtin_prefetch(g.col_bits + static_cast<std::ptrdiff_t>(nx) * g.col_words + (ny0 >> 6));
             }
           }
         }
@@ -532,28 +569,29 @@ uint64_t RayFan::sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScra
       }
     };
     for (const auto& gap : gaps) {
-      uint32_t A = first + gap.first, B = first + gap.second;
+      uint32_t A = first + gap.lo, B = first + gap.hi;
       if (A >= M) A -= M;
       if (B >= M) B -= M;
       if (A <= B) {
-        piece(A, B);
+        piece(A, B, sums[gap.seg]);
       } else {
-        piece(A, M - 1);
-        piece(0, B);
+        piece(A, M - 1, sums[gap.seg]);
+        piece(0, B, sums[gap.seg]);
       }
     }
     apply_shades();
     for (uint32_t j = ring.corners; j < ring.end && !gaps.empty(); ++j) {
       const SweepCell& c = cells[j];
       if (!meets_gaps(c.lo, c.hi)) continue;  // it neither counts nor shades a lit rank
-      if (c.rank != kNoRank && in_gaps(c.rank)) total += cell_value(j);
+      if (c.rank != kNoRank) {
+        if (uint64_t* sum = in_gaps(c.rank)) *sum += cell_value(j);
+      }
       if (cell_blocks(j)) {
         push_shade(c.lo, c.hi);
         apply_shades();
       }
     }
   }
-  return total;
 }
 
 RankRange RayFan::ranksForCone(double yaw_rad, double hfov_rad) const {

@@ -108,8 +108,12 @@ struct IntervalGrid {
 
 //! Scratch of RayFan::sumVisible(), one per thread.
 struct IntervalScratch {
-  std::vector<std::pair<uint32_t, uint32_t>> gaps, next, shades;
-  std::size_t num_shades = 0;
+  struct Gap {
+    uint32_t lo, hi;  // lit ranks, inclusive, relative to the cone's first rank
+    uint32_t seg;     // the segment they belong to
+  };
+  std::vector<Gap> gaps, next;
+  std::vector<std::pair<uint32_t, uint32_t>> shades;
 };
 
 //! The precomputed sweep tables for one (max range, min range) in cells. Immutable and shareable
@@ -210,7 +214,20 @@ class RayFan {
   //! visible counted cells are summed with one difference of prefix sums, its blocking cells
   //! found in the bitmaps shade their extents, and the ring's diagonal corners follow one by
   //! one. Needs intervalsValid() and a padded grid.
-  uint64_t sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScratch& scratch) const;
+  uint64_t sumVisible(const IntervalGrid& g, RankRange ranks, IntervalScratch& scratch) const {
+    if (ranks.count == 0 || num_ranks_ == 0) return 0;
+    if (ranks.count >= num_ranks_) ranks = RankRange{0, num_ranks_};
+    uint64_t sum = 0;
+    const uint32_t end = ranks.count;
+    sumVisibleSegments(g, ranks.first, ranks.count, &end, 1, &sum, scratch);
+    return sum;
+  }
+  //! sumVisible() per segment of a cone of `count` ranks from rank `first` (count <= numRanks()):
+  //! segment j holds the relative ranks [segment_ends[j - 1], segment_ends[j]) (from 0; the ends
+  //! increase and the last is count), and sums[j] receives the sum of the visible counted cells
+  //! whose ranks lie in it.
+  void sumVisibleSegments(const IntervalGrid& g, uint32_t first, uint32_t count, const uint32_t* segment_ends,
+                          uint32_t num_segments, uint64_t* sums, IntervalScratch& scratch) const;
 
  private:
   //! A straight piece of a ring's non-corner cells in sweep order: cells [first, end), the first
