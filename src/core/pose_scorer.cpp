@@ -90,9 +90,9 @@ struct ConeSegments {
   std::vector<uint16_t> segment_of;
   std::vector<std::pair<uint32_t, uint32_t>> cone_span;
   uint32_t num_segments = 1;
+  std::vector<uint32_t> cuts;  // segment j starts at cuts[j] (none: one segment, the circle)
 
   ConeSegments(const std::vector<RankRange>& cones, uint32_t M) : segment_of(M, 0), cone_span(cones.size()) {
-    std::vector<uint32_t> cuts;
     for (const RankRange& c : cones) {
       if (c.count == 0 || c.count >= M) continue;
       cuts.push_back(c.first % M);
@@ -549,20 +549,46 @@ void PoseScorer::scoreHeadings(const OccupancyView& occupancy, const GridView<co
   // segments the circle costs about 1.2 circles of cone walks, not re-tuned). Segment indices
   // are 16 bits: at most 2 * 32767 cones' ends.
   const bool circle = cover >= 2.0 && num_yaws <= 32767;
-  packAndCheck(frame, origins, circle ? 1.0 : cover, threads);
+  std::shared_ptr<IntervalTables> spare;  // the tables of an earlier call, reused
+  if (config_.interval_sums) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    spare = std::move(spare_tables_);
+  }
+  packAndCheck(frame, origins, circle ? 1.0 : cover, threads, config_.interval_sums ? &spare : nullptr);
   if (num_positions == 0 || num_yaws == 0) return;
   const GridGeometry& g = occupancy.geometry();
   const uint32_t M = fan.numRanks();
   std::vector<RankRange> cones(num_yaws);
   for (std::size_t h = 0; h < num_yaws; ++h) cones[h] = fan.ranksForCone(yaws[h], hfov);
   const ConeSegments segments = circle ? ConeSegments(cones, M) : ConeSegments({}, 0);
+  // The interval sums' segments: ranks relative to the first cut, segment j up to seg_ends[j].
+  std::vector<uint32_t> seg_ends;
+  const uint32_t seg_first = segments.cuts.empty() ? 0 : segments.cuts[0];
+  for (uint32_t j = 0; j < segments.num_segments; ++j) {
+    seg_ends.push_back(j + 1 < segments.num_segments ? segments.cuts[j + 1] - seg_first : M);
+  }
   const std::vector<uint32_t> order = spatialOrder(origins);
   const long n = static_cast<long>(num_positions);
 #pragma omp parallel num_threads(threads)
   {
-    std::vector<uint64_t> shadow(fan.shadowWords());
+    std::vector<uint64_t> shadow(frame.intervals ? 0 : fan.shadowWords());
     std::vector<uint64_t> q_at(segments.num_segments);
     std::vector<uint64_t> n_at(segments.num_segments);
+    std::vector<uint64_t> seg_sums(segments.num_segments);
+    IntervalScratch scratch;
+    auto write_cones = [&](std::size_t row, uint64_t origin_q, uint64_t origin_n) {  // from q_at, n_at
+      const uint32_t S = segments.num_segments;
+      for (std::size_t h = 0; h < num_yaws; ++h) {
+        uint64_t q = 0;
+        uint64_t cnt = 0;
+        const auto span = segments.cone_span[h];
+        for (uint32_t j = 0, s = span.first; j < span.second; ++j, s = s + 1 == S ? 0 : s + 1) {
+          q += q_at[s];
+          cnt += n_at[s];
+        }
+        writeResult(out, row + h, q + origin_q, static_cast<uint32_t>(cnt + origin_n));
+      }
+    };
 #pragma omp for schedule(dynamic, 16)
     for (long i = 0; i < n; ++i) {
       const std::size_t k = order[static_cast<std::size_t>(i)];
@@ -577,6 +603,28 @@ void PoseScorer::scoreHeadings(const OccupancyView& occupancy, const GridView<co
       if (fan.originVisible() && frame.conv[oc] == 0) {
         origin_q = quantize(frame.score[oc]);
         origin_n = 1;
+      }
+      if (frame.intervals) {
+        IntervalGrid grid = frame.intervals->grid;
+        grid.origin_cx = origin.cx + frame.pad;
+        grid.origin_cy = origin.cy + frame.pad;
+        const int shift = frame.intervals->shift;
+        const uint64_t mask = (uint64_t{1} << shift) - 1;
+        if (!circle) {
+          for (std::size_t h = 0; h < num_yaws; ++h) {
+            const uint64_t v = fan.sumVisible(grid, cones[h], scratch);
+            writeResult(out, row + h, (v >> shift) + origin_q, static_cast<uint32_t>((v & mask) + origin_n));
+          }
+          continue;
+        }
+        fan.sumVisibleSegments(grid, seg_first, M, seg_ends.data(), segments.num_segments, seg_sums.data(),
+                               scratch);
+        for (uint32_t j = 0; j < segments.num_segments; ++j) {
+          q_at[j] = seg_sums[j] >> shift;
+          n_at[j] = seg_sums[j] & mask;
+        }
+        write_cones(row, origin_q, origin_n);
+        continue;
       }
       frame.withContext(origin.cx, origin.cy, [&](const auto& ctx, auto& sum) {
         if (!circle) {
@@ -593,19 +641,13 @@ void PoseScorer::scoreHeadings(const OccupancyView& occupancy, const GridView<co
         SegmentSums<std::decay_t<decltype(sum)>> per_segment{&sum, segments.segment_of.data(), q_at.data(),
                                                              n_at.data()};
         fan.forEachVisible(ctx, RankRange{0, M}, shadow.data(), per_segment);
-        const uint32_t S = segments.num_segments;
-        for (std::size_t h = 0; h < num_yaws; ++h) {
-          uint64_t q = 0;
-          uint64_t cnt = 0;
-          const auto span = segments.cone_span[h];
-          for (uint32_t j = 0, s = span.first; j < span.second; ++j, s = s + 1 == S ? 0 : s + 1) {
-            q += q_at[s];
-            cnt += n_at[s];
-          }
-          writeResult(out, row + h, q + origin_q, static_cast<uint32_t>(cnt + origin_n));
-        }
+        write_cones(row, origin_q, origin_n);
       });
     }
+  }
+  if (frame.intervals) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    spare_tables_ = std::move(frame.intervals);
   }
 }
 

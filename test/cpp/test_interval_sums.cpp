@@ -255,4 +255,53 @@ TEST(IntervalSums, PoseScorerResultsAreBitIdenticalToTheReferencePath) {
   EXPECT_GT(compared, 8 * 6 * 200);
 }
 
+TEST(IntervalSums, SharedHeadingsAreBitIdenticalToTheReferencePath) {
+  std::mt19937 rng(11);
+  int compared = 0;
+  for (unsigned seed = 0; seed < 4; ++seed) {
+    const double res = 0.05;
+    const Scene s = scene(140, 130, res, 50 + seed, 0.04 + 0.03 * seed);
+    const OccupancyView occ(s.occ.data(), s.geometry);
+    const GridView<const float> sc(s.score.data(), s.geometry);
+    const GridView<const uint8_t> cv(s.conv.data(), s.geometry);
+    const auto& g = s.geometry;
+    std::uniform_real_distribution<double> ux(g.origin_x_m, g.origin_x_m + g.width * res);
+    std::uniform_real_distribution<double> uy(g.origin_y_m, g.origin_y_m + g.height * res);
+    const std::size_t n = 300;
+    std::vector<double> positions;
+    for (std::size_t k = 0; k < n; ++k) {
+      positions.push_back(ux(rng));
+      positions.push_back(uy(rng));
+    }
+    // 8 and 5 yaws share one circle per position (per-segment sums); 1 yaw walks its cone.
+    const std::vector<std::vector<double>> yaw_sets{
+        {0, kPi / 4, kPi / 2, 3 * kPi / 4, kPi, -3 * kPi / 4, -kPi / 2, -kPi / 4}, {0.3, 1.9, -2.2, 2.9, -0.7}, {1.1}};
+    for (const auto& yaws : yaw_sets) {
+      for (double hfov : {kPi / 2, 2 * kPi}) {
+        PoseScorerConfig c;
+        c.view.hfov_rad = hfov;
+        c.view.max_range_m = 2.5;
+        c.view.unknown_is_transparent = seed % 2 == 0;
+        c.num_threads = 1;
+        PoseScorerConfig ref_c = c;
+        ref_c.interval_sums = false;
+        const std::size_t m = n * yaws.size();
+        std::vector<float> m1(m), t1(m), m2(m), t2(m);
+        std::vector<int32_t> c1(m), c2(m);
+        PoseScorer(c).scoreHeadings(occ, sc, cv, positions.data(), n, yaws.data(), yaws.size(),
+                                    ScoreOutputs{m1.data(), c1.data(), t1.data()});
+        PoseScorer(ref_c).scoreHeadings(occ, sc, cv, positions.data(), n, yaws.data(), yaws.size(),
+                                        ScoreOutputs{m2.data(), c2.data(), t2.data()});
+        for (std::size_t k = 0; k < m; ++k) {
+          ASSERT_EQ(c1[k], c2[k]) << "seed " << seed << " entry " << k << " yaws " << yaws.size();
+          ASSERT_EQ(std::memcmp(&m1[k], &m2[k], sizeof(float)), 0) << "seed " << seed << " entry " << k;
+          ASSERT_EQ(std::memcmp(&t1[k], &t2[k], sizeof(float)), 0) << "seed " << seed << " entry " << k;
+          compared += c1[k] > 0;
+        }
+      }
+    }
+  }
+  EXPECT_GT(compared, 4 * 2 * 300 * 14 / 2);
+}
+
 }  // namespace

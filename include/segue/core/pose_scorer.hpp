@@ -30,9 +30,10 @@ struct PoseScorerConfig {
   ViewMaskConfig view;        //!< what a pose sees
   int min_visible_cells = 1;  //!< fewer visible non-converged cells than this: mean 0 [cells]
   int num_threads = 0;        //!< OpenMP threads over poses; 0: OpenMP's default (all cores)
-  //! score(): sum each pose's visible cells by runs along rows and columns (prefix sums and
-  //! blocking bitmaps built once per call, RayFan::sumVisible) when the call packs the grid;
-  //! false: cell by cell (RayFan::forEachVisible), the reference path. Same results either way.
+  //! score() and scoreHeadings(): sum each pose's visible cells by runs along rows and columns
+  //! (prefix sums and blocking bitmaps built once per call, RayFan::sumVisible) when the call
+  //! packs the grid; false: cell by cell (RayFan::forEachVisible), the reference path. Same
+  //! results either way, bit for bit.
   bool interval_sums = true;
 
   const PoseScorerConfig& checkValid() const;
