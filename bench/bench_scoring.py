@@ -15,6 +15,12 @@ runs), the numpy and plain-reference times per pose (timed on a subset of the po
 per pose, as those take milliseconds to a second per pose), the speed ratios, and the cost of 8
 shared headings per position relative to one heading. Ratios come from this one run.
 
+The C++ scorer runs twice, side by side: the default interval sums (runs of cells summed with
+per-row and per-column prefix sums, ``interval_sums=True``) and the cell-by-cell sweep they
+replace (``PoseScorer(..., interval_sums=False)``, the reference path); their results must be
+bit-identical (checked, printed), and the ratio of their CPU times is printed for one heading
+and for 8 shared headings.
+
 Single-threaded timings (C++ 1 thread, numpy, plain reference, headings) are process CPU time,
 so that other processes on a shared machine do not inflate them; the 2-thread time is wall-clock
 time (best of 35 runs) and is only meaningful while no other process holds a core (the load
@@ -150,9 +156,22 @@ def bench_map(name: str, occupancy: OccupancyGrid, args, peer=None) -> dict:
     view = core.ViewMaskConfig(hfov_rad=math.pi / 2, max_range_m=5.0)
     scorer1 = core.PoseScorer(core.PoseScorerConfig(view=view, num_threads=1))
     scorer2 = core.PoseScorer(core.PoseScorerConfig(view=view, num_threads=2))
+    cells1 = core.PoseScorer(core.PoseScorerConfig(view=view, num_threads=1), interval_sums=False)
     result = scorer1.score(occupancy, score, converged, poses)  # warm: builds the ray fan
+    reference = cells1.score(occupancy, score, converged, poses)
+    differs = int(((result.count != reference.count) | (result.total.view(np.uint32)
+                   != reference.total.view(np.uint32)) | (result.mean.view(np.uint32)
+                   != reference.mean.view(np.uint32))).sum())
+    heads = scorer1.score_headings(occupancy, score, converged, positions, yaws8)
+    heads_ref = cells1.score_headings(occupancy, score, converged, positions, yaws8)
+    differs += int(((heads.count != heads_ref.count)
+                    | (heads.total.view(np.uint32) != heads_ref.total.view(np.uint32))).sum())
     repeats = 3 if args.quick else 7
-    t1 = best_time(lambda: scorer1.score(occupancy, score, converged, poses), repeats)
+    # New and old alternate, so that a change in the machine's load hits both alike.
+    t1 = t1_cells = math.inf
+    for _ in range(repeats):
+        t1 = min(t1, best_time(lambda: scorer1.score(occupancy, score, converged, poses), 1))
+        t1_cells = min(t1_cells, best_time(lambda: cells1.score(occupancy, score, converged, poses), 1))
     # Wall clock: take the best of many runs, to catch moments when no other process holds a core.
     t2 = best_time(
         lambda: scorer2.score(occupancy, score, converged, poses), 5 * repeats, time.perf_counter
@@ -162,6 +181,9 @@ def bench_map(name: str, occupancy: OccupancyGrid, args, peer=None) -> dict:
     )
     th1 = best_time(
         lambda: scorer1.score_headings(occupancy, score, converged, positions, yaws8[:1]), repeats
+    )
+    th_cells = best_time(
+        lambda: cells1.score_headings(occupancy, score, converged, positions, yaws8), repeats
     )
     t_peer = math.nan
     peer_differs = -1
@@ -185,6 +207,11 @@ def bench_map(name: str, occupancy: OccupancyGrid, args, peer=None) -> dict:
         "cells": occupancy.geometry.size,
         "visible": float(result.count.mean()),
         "us/pose 1 thread": us1,
+        "cells us/pose": t1_cells / NUM_POSES * 1e6,
+        "vs cell by cell": t1_cells / t1,
+        "8 headings cells us/pos": th_cells / NUM_POSES * 1e6,
+        "headings vs cell by cell": th_cells / th,
+        "reference entries differing": differs,
         "us/pose 2 threads": t2 / NUM_POSES * 1e6,
         "ms/1000 poses 2 threads": t2 * 1e3,
         "numpy us/pose": t_np / n_np * 1e6,
@@ -235,7 +262,11 @@ def main() -> None:
     for r in rows:
         print(f"\n== {r['map']}: {r['cells']} cells, {r['visible']:.0f} visible non-converged "
               "cells per pose on average")
-        print(f"  C++ 1 thread        {r['us/pose 1 thread']:8.2f} us/pose")
+        print(f"  C++ 1 thread        {r['us/pose 1 thread']:8.2f} us/pose (interval sums)")
+        print(f"  C++ 1 thread, old   {r['cells us/pose']:8.2f} us/pose (cell by cell)  -> interval "
+              f"sums {r['vs cell by cell']:.2f}x faster; 8 headings {r['8 headings cells us/pos']:.2f} "
+              f"us/position -> {r['headings vs cell by cell']:.2f}x; entries differing: "
+              f"{r['reference entries differing']} (must be 0)")
         print(f"  C++ 2 threads       {r['us/pose 2 threads']:8.2f} us/pose "
               f"({r['ms/1000 poses 2 threads']:.2f} ms per 1000 poses, wall clock)")
         print(f"  shadowcasting peer  {r['peer us/pose']:8.2f} us/pose  -> C++ "

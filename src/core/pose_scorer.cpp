@@ -264,8 +264,7 @@ void buildIntervals(IntervalTables& t, const OccupancyView& occ, const float* sc
   uint64_t* const row_bits = t.row_bits.data();
   uint64_t* const col_bits = t.col_bits.data();
   // Rows: prefix sums and blocking bits, every word of every filled row written.
-#pragma omp parallel for schedule(static) num_threads(threads)
-  for (int yb = row0; yb < row1; ++yb) {
+  auto build_row = [&](int yb) {
     const int gy = yb - pad;
     const bool live = gy >= lo && gy < hi;
     uint64_t* rp = row_prefix + static_cast<std::size_t>(yb) * rp_stride;
@@ -274,11 +273,12 @@ void buildIntervals(IntervalTables& t, const OccupancyView& occ, const float* sc
     if (!live) {
       std::fill(rp + 1, rp + bw + 1, 0);
       std::fill(rb, rb + rw, ~0ull);
-      continue;
+      return;
     }
     std::fill(rp + 1, rp + pad + 1, 0);
     std::fill(rb, rb + rw, 0);
     uint64_t acc = 0;
+    uint64_t word = 0;  // the blocking bits of the current 64-cell word, stored when full
     const std::size_t base = static_cast<std::size_t>(gy) * static_cast<std::size_t>(W);
     for (int x = 0; x < W; ++x) {
       const std::size_t i = base + static_cast<std::size_t>(x);
@@ -286,11 +286,34 @@ void buildIntervals(IntervalTables& t, const OccupancyView& occ, const float* sc
       acc += v;
       rp[pad + x + 1] = acc;
       const int xb = pad + x;
-      rb[xb >> 6] |= static_cast<uint64_t>(blocking[static_cast<uint8_t>(o[i])] != 0) << (xb & 63);
+      word |= static_cast<uint64_t>(blocking[static_cast<uint8_t>(o[i])] != 0) << (xb & 63);
+      if ((xb & 63) == 63) {
+        rb[xb >> 6] = word;
+        word = 0;
+      }
     }
+    if (((pad + W) & 63) != 0) rb[(pad + W) >> 6] = word;
     std::fill(rp + pad + W + 1, rp + bw + 1, acc);
-    for (int xb = 0; xb < pad; ++xb) rb[xb >> 6] |= 1ull << (xb & 63);
+    for (int xb = 0; xb < pad; ++xb) rb[xb >> 6] |= 1ull << (xb & 63);  // after the stores above
     for (int xb = pad + W; xb < bw; ++xb) rb[xb >> 6] |= 1ull << (xb & 63);
+  };
+  auto col_row = [&](int yb, int x0, int x1) {  // column prefix row yb + 1 from row yb
+    const uint64_t* rp = row_prefix + static_cast<std::size_t>(yb) * rp_stride;
+    const uint64_t* prev = col_prefix + static_cast<std::size_t>(yb) * bw;
+    uint64_t* next = col_prefix + static_cast<std::size_t>(yb + 1) * bw;
+    for (int x = x0; x < x1; ++x) next[x] = prev[x] + (rp[x + 1] - rp[x]);
+  };
+  const bool fused = threads <= 1;  // one thread: each row's column sums while it is in cache
+  if (fused) {
+    std::fill(col_prefix + static_cast<std::size_t>(row0) * bw, col_prefix + static_cast<std::size_t>(row0 + 1) * bw,
+              0);
+    for (int yb = row0; yb < row1; ++yb) {
+      build_row(yb);
+      col_row(yb, 0, bw);
+    }
+  } else {
+#pragma omp parallel for schedule(static) num_threads(threads)
+    for (int yb = row0; yb < row1; ++yb) build_row(yb);
   }
   // Column bits: the row bits transposed 64 x 64 at a time (rows outside [row0, row1) of a
   // block carry stale bits that no sweep reads).
@@ -304,18 +327,15 @@ void buildIntervals(IntervalTables& t, const OccupancyView& occ, const float* sc
       for (int j = 0; j < 64; ++j) col_bits[(static_cast<std::size_t>(cb) * 64 + j) * cw + blk] = a[j];
     }
   }
-  // Columns: prefix sums down the filled rows, from the row differences.
-  const int chunk = 256;
+  // Columns (several threads): prefix sums down the filled rows, from the row differences.
+  if (!fused) {
+    const int chunk = 256;
 #pragma omp parallel for schedule(static) num_threads(threads)
-  for (int x0 = 0; x0 < bw; x0 += chunk) {
-    const int x1 = std::min(bw, x0 + chunk);
-    uint64_t* cp = col_prefix + static_cast<std::size_t>(row0) * bw;
-    std::fill(cp + x0, cp + x1, 0);
-    for (int yb = row0; yb < row1; ++yb) {
-      const uint64_t* rp = row_prefix + static_cast<std::size_t>(yb) * rp_stride;
-      const uint64_t* prev = col_prefix + static_cast<std::size_t>(yb) * bw;
-      uint64_t* next = col_prefix + static_cast<std::size_t>(yb + 1) * bw;
-      for (int x = x0; x < x1; ++x) next[x] = prev[x] + (rp[x + 1] - rp[x]);
+    for (int x0 = 0; x0 < bw; x0 += chunk) {
+      const int x1 = std::min(bw, x0 + chunk);
+      uint64_t* cp = col_prefix + static_cast<std::size_t>(row0) * bw;
+      std::fill(cp + x0, cp + x1, 0);
+      for (int yb = row0; yb < row1; ++yb) col_row(yb, x0, x1);
     }
   }
 }
