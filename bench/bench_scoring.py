@@ -171,7 +171,9 @@ def bench_map(name: str, occupancy: OccupancyGrid, args, peer=None) -> dict:
     t1 = t1_cells = math.inf
     for _ in range(repeats):
         t1 = min(t1, best_time(lambda: scorer1.score(occupancy, score, converged, poses), 1))
-        t1_cells = min(t1_cells, best_time(lambda: cells1.score(occupancy, score, converged, poses), 1))
+        t1_cells = min(
+            t1_cells, best_time(lambda: cells1.score(occupancy, score, converged, poses), 1)
+        )
     # Wall clock: take the best of many runs, to catch moments when no other process holds a core.
     t2 = best_time(
         lambda: scorer2.score(occupancy, score, converged, poses), 5 * repeats, time.perf_counter
@@ -263,9 +265,10 @@ def main() -> None:
         print(f"\n== {r['map']}: {r['cells']} cells, {r['visible']:.0f} visible non-converged "
               "cells per pose on average")
         print(f"  C++ 1 thread        {r['us/pose 1 thread']:8.2f} us/pose (interval sums)")
-        print(f"  C++ 1 thread, old   {r['cells us/pose']:8.2f} us/pose (cell by cell)  -> interval "
-              f"sums {r['vs cell by cell']:.2f}x faster; 8 headings {r['8 headings cells us/pos']:.2f} "
-              f"us/position -> {r['headings vs cell by cell']:.2f}x; entries differing: "
+        print(f"  C++ 1 thread, old   {r['cells us/pose']:8.2f} us/pose (cell by cell)  -> "
+              f"interval sums {r['vs cell by cell']:.2f}x faster; 8 headings "
+              f"{r['8 headings cells us/pos']:.2f} us/position -> "
+              f"{r['headings vs cell by cell']:.2f}x; entries differing: "
               f"{r['reference entries differing']} (must be 0)")
         print(f"  C++ 2 threads       {r['us/pose 2 threads']:8.2f} us/pose "
               f"({r['ms/1000 poses 2 threads']:.2f} ms per 1000 poses, wall clock)")

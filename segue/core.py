@@ -208,7 +208,9 @@ class PoseScorer:
     ray fan for the grid's resolution between calls.
     """
 
-    def __init__(self, config: PoseScorerConfig | None = None, *, interval_sums: bool = True) -> None:
+    def __init__(
+        self, config: PoseScorerConfig | None = None, *, interval_sums: bool = True
+    ) -> None:
         """``interval_sums=False`` scores cell by cell (the reference path of the tests and
         bench/bench_scoring.py); the default sums runs of cells with prefix sums. Results are
         the same, bit for bit."""

@@ -136,6 +136,41 @@ def test_scores_equal_the_exact_reference():
     np.testing.assert_allclose(fast.mean, ref[:, 0], atol=1e-5)
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_interval_sums_equal_the_cell_by_cell_sweep_bit_for_bit(seed):
+    """The default scorer sums runs of cells with prefix sums; interval_sums=False walks cell by
+    cell (the reference path). Masks, counts and fixed-point sums are the same, so means and
+    totals are equal to the bit, and so is the best pose (argmax), for score and score_headings
+    (enough poses that the call builds its tables)."""
+    occupancy, score, converged = _scene(10 + seed, width=150 + 20 * seed)
+    poses = _poses(occupancy, 600, 20 + seed)
+    for transparent in (True, False):
+        config = core.PoseScorerConfig(
+            view=core.ViewMaskConfig(
+                hfov_rad=[np.pi / 2, 1.3, 2 * np.pi, 2.2][seed],
+                max_range_m=[5.0, 2.0, 3.0, 1.2][seed],
+                min_range_m=0.3 if seed == 3 else 0.0,
+                unknown_is_transparent=transparent,
+            ),
+            num_threads=1 + seed % 2,
+        )
+        fast = core.PoseScorer(config)
+        cells = core.PoseScorer(config, interval_sums=False)
+        a = fast.score(occupancy, score, converged, poses)
+        b = cells.score(occupancy, score, converged, poses)
+        np.testing.assert_array_equal(a.count, b.count)
+        np.testing.assert_array_equal(a.mean.view(np.uint32), b.mean.view(np.uint32))
+        np.testing.assert_array_equal(a.total.view(np.uint32), b.total.view(np.uint32))
+        assert int(np.argmax(a.mean)) == int(np.argmax(b.mean))
+        assert (a.count > 0).sum() > 300
+        positions = np.ascontiguousarray(poses[:, :2])
+        yaws = np.arange(8) * (np.pi / 4)
+        ha = fast.score_headings(occupancy, score, converged, positions, yaws)
+        hb = cells.score_headings(occupancy, score, converged, positions, yaws)
+        np.testing.assert_array_equal(ha.count, hb.count)
+        np.testing.assert_array_equal(ha.mean.view(np.uint32), hb.mean.view(np.uint32))
+
+
 def test_one_scorer_serves_concurrent_threads():
     """The C++ work runs without the GIL; a scorer shared by threads gives the same results."""
     from concurrent.futures import ThreadPoolExecutor
