@@ -293,6 +293,8 @@ void RayFan::buildLines() {
   lines_.clear();
   ring_lines_.clear();
   line_of_.assign(cells_.size(), 0);
+  grow_.assign(static_cast<std::size_t>(reach_) + 2, 2.0f);
+  for (int r = 1; r <= reach_ + 1; ++r) grow_[static_cast<std::size_t>(r)] = static_cast<float>(r + 1) / static_cast<float>(r);
   rank_bin_.resize(num_ranks_);
   for (uint32_t r = 0; r < num_ranks_; ++r) {
     rank_bin_[r] = static_cast<int32_t>(std::floor(rank_bearing_[r] * (kRingBins / (2 * kPiRad))));
@@ -546,7 +548,9 @@ void RayFan::sumVisibleSegments(const IntervalGrid& g, uint32_t first, uint32_t 
               // The same bearings one ring further out (a hint for the next ring's reads).
               const int r = std::max(std::abs(l.dy0), 1);
               const int ny = oy + l.dy0 + (l.dy0 > 0 ? 1 : -1);
-              const int nx0 = ox + (x0 - ox) * (r + 1) / r, nx1 = ox + (x1 + 1 - ox) * (r + 1) / r;
+              const float f = grow_[r];
+              const int nx0 = ox + static_cast<int>(static_cast<float>(x0 - ox) * f);
+              const int nx1 = ox + static_cast<int>(static_cast<float>(x1 + 1 - ox) * f);
               const uint64_t* nrow = g.row_prefix + static_cast<std::ptrdiff_t>(ny) * (g.width + 1);
               __builtin_prefetch(nrow + nx0);
               __builtin_prefetch(nrow + nx1);
@@ -557,7 +561,9 @@ void RayFan::sumVisibleSegments(const IntervalGrid& g, uint32_t first, uint32_t 
               total += g.colSum(ox + l.dx0, y0, y1);
               const int r = std::max(std::abs(l.dx0), 1);
               const int nx = ox + l.dx0 + (l.dx0 > 0 ? 1 : -1);
-              const int ny0 = oy + (y0 - oy) * (r + 1) / r, ny1 = oy + (y1 + 1 - oy) * (r + 1) / r;
+              const float f = grow_[r];
+              const int ny0 = oy + static_cast<int>(static_cast<float>(y0 - oy) * f);
+              const int ny1 = oy + static_cast<int>(static_cast<float>(y1 + 1 - oy) * f);
               __builtin_prefetch(g.col_prefix + static_cast<std::ptrdiff_t>(ny0) * g.width + nx);
               __builtin_prefetch(g.col_prefix + static_cast<std::ptrdiff_t>(ny1) * g.width + nx);
               __builtin_prefetch(g.col_bits + static_cast<std::ptrdiff_t>(nx) * g.col_words + (ny0 >> 6));

@@ -452,6 +452,7 @@ class RayFan {
   std::vector<RingLines> ring_lines_;
   std::vector<uint32_t> line_of_;  // per cell, its line (non-corner cells)
   std::vector<int32_t> rank_bin_;  // per rank, floor(bearing * kRingBins / (2 pi))
+  std::vector<float> grow_;        // per ring radius r, (r + 1) / r (prefetch hints)
 };
 
 }  // namespace segue
