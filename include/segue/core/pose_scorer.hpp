@@ -24,10 +24,17 @@
 
 namespace segue {
 
+struct PoseScorerIntervalTables;  // pose_scorer.cpp: the per-call tables of the interval sums
+
 struct PoseScorerConfig {
   ViewMaskConfig view;        //!< what a pose sees
   int min_visible_cells = 1;  //!< fewer visible non-converged cells than this: mean 0 [cells]
   int num_threads = 0;        //!< OpenMP threads over poses; 0: OpenMP's default (all cores)
+  //! score() and scoreHeadings(): sum each pose's visible cells by runs along rows and columns
+  //! (prefix sums and blocking bitmaps built once per call, RayFan::sumVisible) when the call
+  //! packs the grid; false: cell by cell (RayFan::forEachVisible), the reference path. Same
+  //! results either way, bit for bit.
+  bool interval_sums = true;
 
   const PoseScorerConfig& checkValid() const;
 };
@@ -85,6 +92,9 @@ class PoseScorer {
   mutable std::mutex mutex_;
   mutable Prepared prepared_;
   mutable int prepared_width_ = -1;
+  //! The interval sums' tables of the last call, reused by the next (guarded by mutex_; a call
+  //! running beside another one builds its own).
+  mutable std::shared_ptr<PoseScorerIntervalTables> spare_tables_;
 };
 
 }  // namespace segue
