@@ -261,6 +261,37 @@ def _uniform(keys: np.ndarray, stream: int) -> np.ndarray:
 
 
 @dataclass
+class _PatchLayout:
+    """The stride-s patch grid of one image size (the same for every frame)."""
+
+    pid: np.ndarray  #: (H, W) int64 patch index of each pixel (row-major patches)
+    bins: np.ndarray  #: (H, W) int64 pid * (M + 1): the first class bin of each pixel's patch
+    scale: np.ndarray  #: (P,) float64 signal_logit / pixels per patch
+
+
+def patch_sums_reference(labels: np.ndarray, q: np.ndarray, depth: np.ndarray, pid: np.ndarray,
+                         bins: np.ndarray | None = None
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The numpy formulation of the extractor's per-patch sums (what
+    ``segue._core.simulated_patch_sums`` matches bit for bit): per patch, the sum of q per
+    label (labels outside 0..M count as 0, void) as (P, M + 1) float64, and over the pixels with
+    finite depth > 0 and q > 0 their count (P,) int64 and depth sum (P,) float64."""
+    m = ade20k.NUM_CLASSES
+    num_patches = int(pid.max()) + 1 if pid.size else 0
+    cls = np.asarray(labels).astype(np.int64)
+    bad = (cls < 0) | (cls > m)
+    cls[bad] = 0  # out-of-range labels count as void
+    if bins is None:
+        bins = pid * (m + 1)
+    sums = np.bincount((bins + cls).ravel(), weights=q.ravel(),
+                       minlength=num_patches * (m + 1)).reshape(num_patches, m + 1)
+    ok = np.isfinite(depth) & (depth > 0) & (q > 0)
+    count = np.bincount(pid[ok], minlength=num_patches)
+    dsum = np.bincount(pid[ok], weights=depth[ok], minlength=num_patches)
+    return sums, count, dsum
+
+
+@dataclass
 class _Instances:
     """The instance of each patch of a frame that sees a class."""
 
@@ -284,6 +315,7 @@ class SimulatedExtractor:
                                 name=f"simulated(seed={c.seed}, N={c.feature_dim})")
         self._frames = 0
         self._wrong: list[list[int]] | None = None
+        self._layouts: dict[tuple, _PatchLayout] = {}
         self._bias_table = np.random.default_rng([c.seed, 2]).standard_normal(
             (_BIAS_TABLE_ROWS, c.feature_dim)).astype(np.float32)
 
@@ -343,20 +375,16 @@ class SimulatedExtractor:
         if labels.shape != (h, w):
             raise ValueError(f"simulated extractor: labels shape {labels.shape} does not match "
                              f"the camera ({h}, {w})")
-        m = ade20k.NUM_CLASSES
-        cls = labels.astype(np.int64)
-        bad = (cls < 0) | (cls > m)
-        cls[bad] = 0  # out-of-range labels count as void
         q = self.view_quality(frame)
         s = c.stride_px
         ph, pw = -(-h // s), -(-w // s)
-        pid = (np.arange(h) // s)[:, None] * pw + (np.arange(w) // s)[None, :]
-        # Per patch: sum over its pixels of q per class (column 0 = void, dropped).
-        hist = np.bincount((pid * (m + 1) + cls).ravel(), weights=q.ravel(),
-                           minlength=ph * pw * (m + 1)).reshape(ph * pw, m + 1)[:, 1:]
-        npix = np.bincount(pid.ravel(), minlength=ph * pw).astype(np.float64)
-        hist = hist * (c.signal_logit / npix)[:, None]
-        inst = self._instances(frame, q, pid, ph * pw, hist) if c.instance_size_m > 0 else None
+        layout = self._layout(h, w)
+        # Per patch: sum over its pixels of q per class (column 0 = void, dropped), and the
+        # count and depth sum of its pixels with depth and q > 0 (the instances' mean depth)
+        sums, depth_count, depth_sum = self._patch_sums(labels, q, self._depth(frame), layout)
+        hist = sums[:, 1:] * layout.scale[:, None]
+        inst = (self._instances(frame, q, layout.pid, ph * pw, hist, depth_count, depth_sum)
+                if c.instance_size_m > 0 else None)
         if inst is not None:
             self._instance_labels(hist, inst)
         feats = hist.astype(np.float32) @ self.codes
@@ -375,18 +403,54 @@ class SimulatedExtractor:
 
     # --- instance errors ---------------------------------------------------------------------
 
+    def _layout(self, h: int, w: int) -> _PatchLayout:
+        """The patch layout of an h x w image (cached: the same for every frame of a camera)."""
+        c = self.config
+        key = (h, w, c.stride_px, c.signal_logit)
+        layout = self._layouts.get(key)
+        if layout is None:
+            s = c.stride_px
+            ph, pw = -(-h // s), -(-w // s)
+            pid = (np.arange(h) // s)[:, None] * pw + (np.arange(w) // s)[None, :]
+            npix = np.bincount(pid.ravel(), minlength=ph * pw).astype(np.float64)
+            layout = _PatchLayout(pid, pid * (ade20k.NUM_CLASSES + 1), c.signal_logit / npix)
+            if len(self._layouts) > 8:
+                self._layouts.clear()
+            self._layouts[key] = layout
+        return layout
+
+    def _patch_sums(self, labels: np.ndarray, q: np.ndarray, depth: np.ndarray,
+                    layout: _PatchLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(class sums (P, 151) float64, depth count (P,) int64, depth sum (P,) float64): one C++
+        pass (``segue._core.simulated_patch_sums``) for uint16 labels, else
+        :func:`patch_sums_reference` (the same bits: numpy's bincount)."""
+        from segue.perception.base import _core_module
+
+        core = _core_module() if labels.dtype == np.uint16 else None
+        if core is None or not hasattr(core, "simulated_patch_sums"):
+            return patch_sums_reference(labels, q, depth, layout.pid, layout.bins)
+        return core.simulated_patch_sums(np.ascontiguousarray(labels), np.ascontiguousarray(q),
+                                         np.ascontiguousarray(depth), int(self.config.stride_px),
+                                         ade20k.NUM_CLASSES)
+
     def _instances(self, frame: CameraFrame, q: np.ndarray, pid: np.ndarray, num_patches: int,
-                   hist: np.ndarray) -> _Instances | None:
+                   hist: np.ndarray, depth_count: np.ndarray | None = None,
+                   depth_sum: np.ndarray | None = None) -> _Instances | None:
         """The instance of each patch that sees something: its dominant class and the map-frame
-        (x, y) cell of the patch's mean depth point (camera frame = map frame without a pose)."""
+        (x, y) cell of the patch's mean depth point (camera frame = map frame without a pose).
+        ``depth_count`` / ``depth_sum``: per patch, the count and depth sum of its pixels with
+        depth and q > 0 (computed here when not given)."""
         c = self.config
         patches = np.flatnonzero(hist.max(axis=1) > 0)
         if patches.size == 0:
             return None
-        depth = self._depth(frame)
-        ok = np.isfinite(depth) & (depth > 0) & (q > 0)
-        cnt = np.bincount(pid[ok], minlength=num_patches)[patches]
-        dsum = np.bincount(pid[ok], weights=depth[ok], minlength=num_patches)[patches]
+        if depth_count is None or depth_sum is None:
+            depth = self._depth(frame)
+            ok = np.isfinite(depth) & (depth > 0) & (q > 0)
+            depth_count = np.bincount(pid[ok], minlength=num_patches)
+            depth_sum = np.bincount(pid[ok], weights=depth[ok], minlength=num_patches)
+        cnt = depth_count[patches]
+        dsum = depth_sum[patches]
         d = dsum / np.maximum(cnt, 1)
         rays = _rays(frame.camera)
         s = c.stride_px

@@ -2,6 +2,8 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <algorithm>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -39,7 +41,8 @@ void def_perception_bindings(py::module_& m) {
       "index outside the table raises IndexError.");
   m.def(
       "simulated_view_quality",
-      [](py::object depth_obj, py::object rays_obj, float distance_half_m, float angle_exponent) {
+      [](py::object depth_obj, py::object rays_obj, float distance_half_m, float angle_exponent,
+         bool scalar_reference) {
         auto depth = require_array<float>(depth_obj, "depth", 2);
         const py::ssize_t h = depth.shape(0), w = depth.shape(1);
         auto rays = require_array<float>(rays_obj, "rays", 3, {h, w, 3});
@@ -51,15 +54,54 @@ void def_perception_bindings(py::module_& m) {
         float* o = out.mutable_data();
         {
           py::gil_scoped_release release;
-          simulatedViewQuality(d, r, static_cast<int>(h), static_cast<int>(w), distance_half_m,
-                               angle_exponent, o);
+          (scalar_reference ? simulatedViewQualityReference : simulatedViewQuality)(
+              d, r, static_cast<int>(h), static_cast<int>(w), distance_half_m, angle_exponent, o);
         }
         return out;
       },
       py::arg("depth"), py::arg("rays"), py::arg("distance_half_m"), py::arg("angle_exponent"),
+      py::arg("scalar_reference") = false,
       "The simulated extractor's distance x incidence view quality per pixel: depth float32 "
       "(H, W) [m] (NaN = none), rays float32 (H, W, 3) unit-z pixel rays; returns float32 (H, W), "
-      "0 without depth (see segue.perception.simulated.SimulatedExtractor.view_quality).");
+      "0 without depth (see segue.perception.simulated.SimulatedExtractor.view_quality). "
+      "scalar_reference: the first pixel-by-pixel formulation (the same bits, for tests).");
+  m.def(
+      "simulated_patch_sums",
+      [](py::object labels_obj, py::object quality_obj, py::object depth_obj, int stride,
+         int num_classes) {
+        auto labels = require_array<uint16_t>(labels_obj, "labels", 2);
+        const py::ssize_t h = labels.shape(0), w = labels.shape(1);
+        auto quality = require_array<float>(quality_obj, "quality", 2, {h, w});
+        auto depth = require_array<float>(depth_obj, "depth", 2, {h, w});
+        if (stride < 1) throw py::value_error("stride must be >= 1");
+        if (num_classes < 1) throw py::value_error("num_classes must be >= 1");
+        const py::ssize_t patches = ((h + stride - 1) / stride) * ((w + stride - 1) / stride);
+        py::array_t<double> sums(std::vector<py::ssize_t>{patches, num_classes + 1});
+        py::array_t<int64_t> count(std::vector<py::ssize_t>{patches});
+        py::array_t<double> dsum(std::vector<py::ssize_t>{patches});
+        double* s = sums.mutable_data();
+        int64_t* c = count.mutable_data();
+        double* ds = dsum.mutable_data();
+        std::fill(s, s + patches * (num_classes + 1), 0.0);
+        std::fill(c, c + patches, int64_t{0});
+        std::fill(ds, ds + patches, 0.0);
+        const uint16_t* l = labels.data();
+        const float* q = quality.data();
+        const float* d = depth.data();
+        {
+          py::gil_scoped_release release;
+          simulatedPatchSums(l, q, d, static_cast<int>(h), static_cast<int>(w), stride,
+                             num_classes, s, c, ds);
+        }
+        return py::make_tuple(sums, count, dsum);
+      },
+      py::arg("labels"), py::arg("quality"), py::arg("depth"), py::arg("stride"),
+      py::arg("num_classes"),
+      "The simulated extractor's per-patch sums in one pass (stride x stride patches, "
+      "row-major): (class_sums float64 (P, num_classes + 1): quality per patch and label, "
+      "labels above num_classes as 0; depth_count int64 (P,) and depth_sums float64 (P,) over "
+      "the pixels with finite depth > 0 and quality > 0). labels uint16 (H, W), quality and "
+      "depth float32 (H, W). The same bits as numpy's bincount.");
 }
 
 }  // namespace segue::python

@@ -20,5 +20,28 @@ void bilinearGather(const float* table, int64_t rows, int64_t dim, const int64_t
 //! the image edge); |cos| is 1 where the normal cannot be formed, q is 0 without depth.
 void simulatedViewQuality(const float* depth, const float* rays, int height, int width,
                           float distance_half_m, float angle_exponent, float* out);
+//! The first, pixel-by-pixel formulation of simulatedViewQuality (the same bits; for tests).
+void simulatedViewQualityReference(const float* depth, const float* rays, int height, int width,
+                                   float distance_half_m, float angle_exponent, float* out);
+
+//! std::pow(x, 0.25f) for x in [0, 1], bit for bit, about twice as fast: the double square
+//! root of the double square root rounded to float, except where that lies within
+//! kQuarterMidpointBand of a float ulp of the midpoint between two floats (a rounding that the
+//! libm's powf may take the other way), at a power of two, 0, inf or NaN: std::pow there.
+//! bench/pow_quarter_check.cpp checks every float in [0, 1] against std::pow.
+constexpr double kQuarterMidpointBand = 0.01;
+float quarterPower(float x);
+//! x[k] = quarterPower(x[k]) for k < n, several at a time (the same bits).
+void quarterPowers(float* x, int n);
+
+//! Per-patch sums of the simulated extractor over an H x W frame cut into stride x stride
+//! patches (ceil(W / stride) per row, row-major): class_sums[p * (num_classes + 1) + c] +=
+//! quality of each pixel of patch p whose label is c (labels above num_classes count as 0,
+//! void), and over the pixels with finite depth > 0 and quality > 0, depth_count[p] += 1 and
+//! depth_sums[p] += depth. Added in pixel order in double precision, as numpy's bincount with
+//! weights does (the same bits). The outputs must be zeroed by the caller.
+void simulatedPatchSums(const uint16_t* labels, const float* quality, const float* depth,
+                        int height, int width, int stride, int num_classes, double* class_sums,
+                        int64_t* depth_count, double* depth_sums);
 
 }  // namespace segue
