@@ -174,29 +174,32 @@ def project_points(points_sensor: np.ndarray, camera: PinholeCamera, T_cam_senso
     if pts.ndim != 2 or pts.shape[1] != 3:
         raise ValueError(f"points_sensor must be (K, 3), got {pts.shape}")
     drops = ProjectionDrops(points_in=len(pts))
+    # Each stage keeps the points of the previous one by integer indices (`sel`: into the
+    # in-range points `p`), and `p` itself is only gathered for the map transform at the end:
+    # the same values reach every computation as when each stage copied all its arrays
     finite = np.isfinite(pts).all(axis=1)
-    drops.nonfinite = int((~finite).sum())
-    idx = np.flatnonzero(finite)
-    p = pts[idx]
+    drops.nonfinite = len(pts) - int(np.count_nonzero(finite))
+    p = pts if drops.nonfinite == 0 else pts[finite]
     r = np.linalg.norm(p, axis=1)
     ok = (r >= config.min_range_m) & (r <= config.max_range_m)
-    drops.out_of_range = int((~ok).sum())
-    idx, p = idx[ok], p[ok]
+    drops.out_of_range = len(p) - int(np.count_nonzero(ok))
+    if drops.out_of_range:
+        p = p[ok]
     p_cam = transform_points(T_cam_sensor, p)
-    front = p_cam[:, 2] > config.min_depth_m
-    drops.behind_camera = int((~front).sum())
-    idx, p, p_cam = idx[front], p[front], p_cam[front]
+    sel = np.flatnonzero(p_cam[:, 2] > config.min_depth_m)
+    drops.behind_camera = len(p) - len(sel)
+    p_cam = p_cam[sel]
     uv, _ = camera.project(p_cam)
-    inside = _in_image(camera, uv, config.image_margin_px)
-    drops.outside_image = int((~inside).sum())
-    idx, p, p_cam, uv = idx[inside], p[inside], p_cam[inside], uv[inside]
-    if config.zbuffer and len(idx):
-        vis = zbuffer_visible(patch_features, uv, p_cam[:, 2], config)
-        drops.occluded = int((~vis).sum())
-        idx, p, p_cam, uv = idx[vis], p[vis], p_cam[vis], uv[vis]
-    points_map = transform_points(T_map_sensor, p)
-    low = _height(points_map, T_ground_map) <= config.max_height_m
-    drops.above_height = int((~low).sum())
+    inside = np.flatnonzero(_in_image(camera, uv, config.image_margin_px))
+    drops.outside_image = len(sel) - len(inside)
+    sel, p_cam, uv = sel[inside], p_cam[inside], uv[inside]
+    if config.zbuffer and len(sel):
+        vis = np.flatnonzero(zbuffer_visible(patch_features, uv, p_cam[:, 2], config))
+        drops.occluded = len(sel) - len(vis)
+        sel, p_cam, uv = sel[vis], p_cam[vis], uv[vis]
+    points_map = transform_points(T_map_sensor, p[sel])
+    low = np.flatnonzero(_height(points_map, T_ground_map) <= config.max_height_m)
+    drops.above_height = len(points_map) - len(low)
     points_map, p_cam, uv = points_map[low], p_cam[low], uv[low]
     drops.kept = len(points_map)
     feats, logits = patch_features.sample(uv)

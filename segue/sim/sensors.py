@@ -159,12 +159,13 @@ class Lidar:
         if c.range_noise_std_m > 0 and rng is not None:
             r += rng.normal(0.0, c.range_noise_std_m, size=r.shape).astype(np.float32)
         ok = hits.hit & (r >= c.min_range_m) & (r <= c.max_range_m)
-        pts = self.directions[ok] * r[ok, None]
-        labels = (caster.world.tri_class[hits.triangle[ok]].astype(np.uint16) + 1)
+        keep = np.flatnonzero(ok)  # integer gathers: faster than boolean ones on (N, 3) rows
+        pts = self.directions[keep] * r[keep, None]
+        labels = (caster.world.tri_class[hits.triangle[keep]].astype(np.uint16) + 1)
         organised = np.where(ok, r, np.nan).reshape(c.num_azimuths, c.num_beams)
-        scan = LidarScan(np.ascontiguousarray(pts, np.float32), self.ring[ok].copy(), stamp_s,
+        scan = LidarScan(np.ascontiguousarray(pts, np.float32), self.ring[keep], stamp_s,
                          c.frame_id, T_map_sensor.copy())
-        return LidarMeasurement(scan, labels, organised.astype(np.float32), self.azimuth[ok])
+        return LidarMeasurement(scan, labels, organised.astype(np.float32), self.azimuth[keep])
 
 
 class Camera:
