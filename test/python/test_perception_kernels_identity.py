@@ -11,18 +11,8 @@ import numpy as np
 import pytest
 
 from segue.camera import PinholeCamera
-from segue.frames import CameraFrame, LidarScan
-from segue.mapping.projection import (
-    Projection,
-    ProjectionConfig,
-    ProjectionDrops,
-    _check_image,
-    _height,
-    _in_image,
-    camera_pose_in_map,
-    project_points,
-    zbuffer_visible,
-)
+from segue.frames import CameraFrame
+from segue.mapping.projection import ProjectionConfig, project_points
 from segue.perception import ade20k
 from segue.perception.base import _core_module
 from segue.perception.simulated import (
@@ -31,8 +21,12 @@ from segue.perception.simulated import (
     _rays,
     patch_sums_reference,
 )
-from segue.sim.sensors import LidarMeasurement
-from segue.transforms import pose2d_to_T, transform_points
+from segue.testing.perf_reference import (
+    extract_reference,
+    measure_reference,
+    project_points_reference,
+)
+from segue.transforms import pose2d_to_T
 
 core = _core_module()
 needs_core = pytest.mark.skipif(core is None or not hasattr(core, "simulated_patch_sums"),
@@ -107,40 +101,6 @@ def test_patch_sums_match_numpys_bincount():
             assert same_bits(a, b), (h, w, s)
 
 
-def extract_reference(ex: SimulatedExtractor, frame: CameraFrame):
-    """The extractor's first formulation of extract (numpy bincounts per frame)."""
-    c = ex.config
-    labels = np.asarray(frame.labels)
-    h, w = frame.camera.height, frame.camera.width
-    m = ade20k.NUM_CLASSES
-    cls = labels.astype(np.int64)
-    bad = (cls < 0) | (cls > m)
-    cls[bad] = 0
-    q = ex.view_quality(frame)
-    s = c.stride_px
-    ph, pw = -(-h // s), -(-w // s)
-    pid = (np.arange(h) // s)[:, None] * pw + (np.arange(w) // s)[None, :]
-    hist = np.bincount((pid * (m + 1) + cls).ravel(), weights=q.ravel(),
-                       minlength=ph * pw * (m + 1)).reshape(ph * pw, m + 1)[:, 1:]
-    npix = np.bincount(pid.ravel(), minlength=ph * pw).astype(np.float64)
-    hist = hist * (c.signal_logit / npix)[:, None]
-    inst = ex._instances(frame, q, pid, ph * pw, hist) if c.instance_size_m > 0 else None
-    if inst is not None:
-        ex._instance_labels(hist, inst)
-    feats = hist.astype(np.float32) @ ex.codes
-    if inst is not None and c.bias_std > 0:
-        feats[inst.patches] += ex._viewpoint_bias(inst)
-    rng = np.random.default_rng([c.seed, 1, ex._frames])
-    ex._frames += 1
-    if c.confidence_jitter > 0:
-        jitter = 1.0 + c.confidence_jitter * rng.standard_normal(feats.shape[0])
-        feats *= jitter.astype(np.float32)[:, None]
-    if c.noise_std > 0:
-        feats += (c.noise_std * rng.standard_normal(feats.shape)).astype(np.float32)
-    feats = feats.reshape(ph, pw, c.feature_dim)
-    return feats, ex.head.logits(feats)
-
-
 def room_frame(rng, cam):
     h, w = cam.height, cam.width
     labels = np.zeros((h, w), np.uint16)
@@ -168,44 +128,6 @@ def test_extract_matches_its_first_formulation(config):
         pf = new.extract(frame)
         feats, logits = extract_reference(old, frame)
         assert same_bits(pf.features, feats) and same_bits(pf.logits, logits)
-
-
-def project_points_reference(points_sensor, camera, T_cam_sensor, T_map_sensor, patch_features,
-                             config=None, T_ground_map=None) -> Projection:
-    """project_points' first formulation: every stage copies all its arrays by boolean masks."""
-    config = config or ProjectionConfig()
-    _check_image(camera, patch_features)
-    pts = np.asarray(points_sensor, dtype=np.float64)
-    drops = ProjectionDrops(points_in=len(pts))
-    finite = np.isfinite(pts).all(axis=1)
-    drops.nonfinite = int((~finite).sum())
-    idx = np.flatnonzero(finite)
-    p = pts[idx]
-    r = np.linalg.norm(p, axis=1)
-    ok = (r >= config.min_range_m) & (r <= config.max_range_m)
-    drops.out_of_range = int((~ok).sum())
-    idx, p = idx[ok], p[ok]
-    p_cam = transform_points(T_cam_sensor, p)
-    front = p_cam[:, 2] > config.min_depth_m
-    drops.behind_camera = int((~front).sum())
-    idx, p, p_cam = idx[front], p[front], p_cam[front]
-    uv, _ = camera.project(p_cam)
-    inside = _in_image(camera, uv, config.image_margin_px)
-    drops.outside_image = int((~inside).sum())
-    idx, p, p_cam, uv = idx[inside], p[inside], p_cam[inside], uv[inside]
-    if config.zbuffer and len(idx):
-        vis = zbuffer_visible(patch_features, uv, p_cam[:, 2], config)
-        drops.occluded = int((~vis).sum())
-        idx, p, p_cam, uv = idx[vis], p[vis], p_cam[vis], uv[vis]
-    points_map = transform_points(T_map_sensor, p)
-    low = _height(points_map, T_ground_map) <= config.max_height_m
-    drops.above_height = int((~low).sum())
-    points_map, p_cam, uv = points_map[low], p_cam[low], uv[low]
-    drops.kept = len(points_map)
-    feats, logits = patch_features.sample(uv)
-    ranges = np.linalg.norm(p_cam, axis=1)
-    return Projection(points_map, feats, drops, logits, ranges, uv,
-                      camera_pose_in_map(T_map_sensor, T_cam_sensor))
 
 
 @pytest.mark.parametrize("config", [ProjectionConfig(),
@@ -236,23 +158,6 @@ def test_project_points_matches_its_first_formulation(config):
                          old.T_map_cam)):
             assert same_bits(a, b), k
         assert new.drops == old.drops
-
-
-def measure_reference(lidar, caster, T_map_sensor, stamp_s, rng) -> LidarMeasurement:
-    """Lidar.measure's first formulation (boolean-mask gathers)."""
-    c = lidar.config
-    hits = caster.cast_from(T_map_sensor[:3, 3], lidar.directions, T_map_sensor[:3, :3],
-                            tnear=0.0, tfar=c.max_range_m)
-    r = hits.t.astype(np.float32, copy=True)
-    if c.range_noise_std_m > 0 and rng is not None:
-        r += rng.normal(0.0, c.range_noise_std_m, size=r.shape).astype(np.float32)
-    ok = hits.hit & (r >= c.min_range_m) & (r <= c.max_range_m)
-    pts = lidar.directions[ok] * r[ok, None]
-    labels = (caster.world.tri_class[hits.triangle[ok]].astype(np.uint16) + 1)
-    organised = np.where(ok, r, np.nan).reshape(c.num_azimuths, c.num_beams)
-    scan = LidarScan(np.ascontiguousarray(pts, np.float32), lidar.ring[ok].copy(), stamp_s,
-                     c.frame_id, T_map_sensor.copy())
-    return LidarMeasurement(scan, labels, organised.astype(np.float32), lidar.azimuth[ok])
 
 
 def test_lidar_measure_matches_its_first_formulation():
