@@ -25,6 +25,23 @@ from segue.sim.sensors import LidarMeasurement
 from segue.transforms import transform_points
 
 
+def view_quality_reference(ex, frame: CameraFrame) -> np.ndarray:
+    """``ex`` a SimulatedExtractor: its view quality with the first, pixel-by-pixel C++ kernel
+    (``simulated_view_quality(..., scalar_reference=True)``) and the border factor."""
+    from segue.core import _core
+    from segue.perception.simulated import _border_factor, _rays
+
+    c = ex.config
+    depth = ex._depth(frame)
+    h, w = depth.shape
+    q = _core.simulated_view_quality(np.ascontiguousarray(depth), _rays(frame.camera),
+                                     float(c.distance_half_m), float(c.angle_exponent),
+                                     scalar_reference=True)
+    if c.border_fraction > 0 and c.border_min_quality < 1:
+        q *= _border_factor(h, w, c.border_fraction, c.border_min_quality)
+    return q
+
+
 def extract_reference(ex, frame: CameraFrame):
     """``ex`` a SimulatedExtractor: the first formulation of its extract (numpy bincounts per
     frame); returns (features, logits) and advances ``ex``'s noise sequence like extract."""
@@ -35,7 +52,7 @@ def extract_reference(ex, frame: CameraFrame):
     cls = labels.astype(np.int64)
     bad = (cls < 0) | (cls > m)
     cls[bad] = 0
-    q = ex.view_quality(frame)
+    q = view_quality_reference(ex, frame)
     s = c.stride_px
     ph, pw = -(-h // s), -(-w // s)
     pid = (np.arange(h) // s)[:, None] * pw + (np.arange(w) // s)[None, :]
