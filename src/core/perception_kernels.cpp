@@ -215,7 +215,31 @@ void simulatedViewQuality(const float* depth, const float* rays, int height, int
       for (; u < W; ++u) scalar(u);
       if (angle_exponent == 0.25f) quarterPowers(cs, W);
     }
-    for (int u = 0; u < W; ++u) {
+    float* power = cs_row.data();  // |cos|^angle_exponent (0.25: quarterPowers did it)
+    if (angle && angle_exponent != 0.25f) {
+      for (int u = 0; u < W; ++u) power[u] = cosinePower(power[u], angle_exponent);
+    }
+    int u = 0;
+#if defined(__SSE2__)
+    {
+      // q = 1 / (1 + r^2) * power, 0 without depth: the scalar loop's operations, four at a time
+      const __m128 one = _mm_set1_ps(1.0f);
+      const __m128 half = _mm_set1_ps(inv_half);
+      const __m128 abs_mask = _mm_castsi128_ps(_mm_set1_epi32(0x7fffffff));
+      const __m128 inf = _mm_set1_ps(std::numeric_limits<float>::infinity());
+      const __m128 zero = _mm_setzero_ps();
+      for (; u + 4 <= W; u += 4) {
+        const __m128 d = _mm_loadu_ps(depth + row + u);
+        const __m128 valid =
+            _mm_and_ps(_mm_cmplt_ps(_mm_and_ps(d, abs_mask), inf), _mm_cmpgt_ps(d, zero));
+        const __m128 r = _mm_mul_ps(d, half);
+        __m128 q = _mm_div_ps(one, _mm_add_ps(one, _mm_mul_ps(r, r)));
+        if (angle) q = _mm_mul_ps(q, _mm_loadu_ps(power + u));
+        _mm_storeu_ps(out + row + u, _mm_and_ps(valid, q));
+      }
+    }
+#endif
+    for (; u < W; ++u) {
       const int64_t i = row + u;
       const float d = depth[i];
       if (!(std::isfinite(d) && d > 0.0f)) {
@@ -224,9 +248,24 @@ void simulatedViewQuality(const float* depth, const float* rays, int height, int
       }
       const float r = d * inv_half;
       float q = 1.0f / (1.0f + r * r);
-      if (angle) q *= angle_exponent == 0.25f ? cs_row[u] : cosinePower(cs_row[u], angle_exponent);
+      if (angle) q *= power[u];
       out[i] = q;
     }
+  }
+}
+
+void patchMinimum(const int64_t* index, const double* values, int64_t count, int64_t size,
+                  double* out) {
+  for (int64_t k = 0; k < count; ++k) {
+    if (index[k] < 0 || index[k] >= size)
+      throw std::out_of_range("patchMinimum: index " + std::to_string(index[k]) +
+                              " outside the " + std::to_string(size) + " patches");
+  }
+  std::fill(out, out + size, std::numeric_limits<double>::infinity());
+  for (int64_t k = 0; k < count; ++k) {
+    // numpy's minimum, argument for argument: (a < b or a is NaN) ? a : b
+    const double a = out[index[k]], b = values[k];
+    out[index[k]] = (a < b || std::isnan(a)) ? a : b;
   }
 }
 

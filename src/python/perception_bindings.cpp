@@ -66,6 +66,26 @@ void def_perception_bindings(py::module_& m) {
       "0 without depth (see segue.perception.simulated.SimulatedExtractor.view_quality). "
       "scalar_reference: the first pixel-by-pixel formulation (the same bits, for tests).");
   m.def(
+      "patch_minimum",
+      [](py::object index_obj, py::object values_obj, py::ssize_t size) {
+        auto index = require_array<int64_t>(index_obj, "index", 1);
+        auto values = require_array<double>(values_obj, "values", 1, {index.shape(0)});
+        if (size < 0) throw py::value_error("size must be >= 0");
+        py::array_t<double> out(std::vector<py::ssize_t>{size});
+        const int64_t* ix = index.data();
+        const double* v = values.data();
+        double* o = out.mutable_data();
+        {
+          py::gil_scoped_release release;
+          patchMinimum(ix, v, index.shape(0), size, o);
+        }
+        return out;
+      },
+      py::arg("index"), py::arg("values"), py::arg("size"),
+      "out[p] = min of values[k] with index[k] == p, inf where none: np.minimum.at on an "
+      "inf-filled float64 array of size, the same bits. index int64 (K,), values float64 (K,); "
+      "an index outside [0, size) raises IndexError.");
+  m.def(
       "simulated_patch_sums",
       [](py::object labels_obj, py::object quality_obj, py::object depth_obj, int stride,
          int num_classes) {

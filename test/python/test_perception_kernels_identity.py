@@ -180,3 +180,21 @@ def test_lidar_measure_matches_its_first_formulation():
                                                           b.scan.T_map_sensor)):
             assert same_bits(x, y), k
         assert len(a.scan.points) > 1000
+
+
+@pytest.mark.skipif(core is None or not hasattr(core, "patch_minimum"),
+                    reason="segue._core without patch_minimum")
+def test_patch_minimum_is_numpys_minimum_at():
+    rng = np.random.default_rng(13)
+    for n, size in ((0, 5), (1, 1), (50, 7), (7000, 1196)):
+        pid = rng.integers(0, size, n).astype(np.int64)
+        depth = rng.uniform(0.05, 10.0, n)
+        depth[rng.random(n) < 0.05] = 1.5  # ties
+        if n > 10:
+            depth[3], depth[4], depth[5] = 0.0, -0.0, np.nan  # signed zeros, NaN propagates
+            pid[3] = pid[4] = pid[6]
+        ref = np.full(size, np.inf)
+        np.minimum.at(ref, pid, depth)
+        assert same_bits(core.patch_minimum(pid, depth, size), ref), n
+    with pytest.raises(IndexError):
+        core.patch_minimum(np.array([0, 3], np.int64), np.array([1.0, 2.0]), 3)

@@ -24,6 +24,13 @@ void simulatedViewQuality(const float* depth, const float* rays, int height, int
 void simulatedViewQualityReference(const float* depth, const float* rays, int height, int width,
                                    float distance_half_m, float angle_exponent, float* out);
 
+//! out[p] = the minimum of values[k] over the k < count with index[k] = p, +inf where there is
+//! none (size patches): numpy's ``np.minimum.at(out, index, values)`` on an inf-filled out, the
+//! same bits (NaN propagates, ties keep the later value). Indices outside [0, size) are
+//! checked (std::out_of_range).
+void patchMinimum(const int64_t* index, const double* values, int64_t count, int64_t size,
+                  double* out);
+
 //! std::pow(x, 0.25f) for x in [0, 1], bit for bit, about twice as fast: the double square
 //! root of the double square root rounded to float, except where that lies within
 //! kQuarterMidpointBand of a float ulp of the midpoint between two floats (a rounding that the
