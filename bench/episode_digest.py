@@ -8,6 +8,7 @@ equal digests, equal episodes. ROS-free.
 
     python3 bench/episode_digest.py --world small_house --method segue-us --seed 0 --sim-time 60
     python3 bench/episode_digest.py --world bookstore --method noscore-is --seed 1 --sim-time 60
+    python3 bench/episode_digest.py --sim-time 150 --cpu-time   # per-component CPU seconds
 
 Prints one line per part (a short hash each) and the episode's overall sha256, then its
 wall timings per component.
@@ -70,11 +71,20 @@ def main(argv=None) -> int:
     ap.add_argument("--sim-time", type=float, default=60.0)
     ap.add_argument("--projection", default="lidar")
     ap.add_argument("--json", help="append the digests and timings as one JSON line here")
+    ap.add_argument("--cpu-time", action="store_true",
+                    help="timings_s in CPU seconds of this process (time.process_time) instead "
+                         "of wall seconds: steadier on a shared machine")
     args = ap.parse_args(argv)
+    if args.cpu_time:
+        import types
+
+        import segue.episode as episode_module
+
+        episode_module.time = types.SimpleNamespace(perf_counter=time.process_time)  # type: ignore
     cfg = EpisodeConfig(max_sim_time_s=args.sim_time, projection=args.projection)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     r = run_episode(resolve_world(args.world), args.method, cfg, seed=args.seed)
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     d = episode_digests(r)
     for k in sorted(d):
         if k != "episode":
@@ -84,12 +94,18 @@ def main(argv=None) -> int:
           f"path {r.path_length_m!r}")
     print(f"episode sha256 {d['episode']}")
     print("timings_s " + " ".join(f"{k}={v:.2f}" for k, v in r.timings_s.items())
-          + f" wall={wall:.2f}")
+          + f" wall={wall:.2f} cpu={cpu:.2f}" + (" (cpu seconds)" if args.cpu_time else ""))
     if args.json:
         with open(args.json, "a") as fh:
             fh.write(json.dumps({"world": args.world, "method": args.method, "seed": args.seed,
                                  "sim_time_s": args.sim_time, "digests": d,
-                                 "timings_s": r.timings_s, "wall_s": wall}) + "\n")
+                                 "timings_s": r.timings_s, "wall_s": wall, "cpu_s": cpu,
+                                 "cpu_timings": bool(args.cpu_time),
+                                 "coverage": r.final_coverage,
+                                 "average_entropy": r.final_average_entropy,
+                                 "path_length_m": r.path_length_m,
+                                 "goals": [r.goals_sent, r.goals_reached, r.goals_failed]})
+                     + "\n")
     return 0
 
 
