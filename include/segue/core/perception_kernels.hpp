@@ -1,6 +1,10 @@
 // Per-pixel and per-point kernels of the perception layer, moved out of numpy for speed (they run
-// on every camera frame). Both have plain numpy references in segue/perception, which the tests
-// compare them with.
+// on every camera frame). bilinearGather and simulatedViewQuality have plain numpy references in
+// segue/perception, which the tests compare them with; simulatedViewQuality, simulatedPatchSums
+// and patchMinimum give their first formulations' results bit for bit (the scalar kernel below,
+// numpy's bincount and minimum.at: test/python/test_perception_kernels_identity.py), so episodes
+// replay to the last bit. The SSE paths use the scalar code's IEEE operations in its order; a
+// build that contracts multiply-adds (-march=native with FMA) is not covered by that check.
 #pragma once
 
 #include <cstdint>
