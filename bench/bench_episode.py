@@ -3,7 +3,8 @@
 Records the inputs of a short episode (camera frames, LiDAR poses, the projections' arguments;
 ``--world``, ``--sim-time``), then times on them, side by side and in CPU time (the machine is
 shared; CPU time moves less with its load than wall time), each kernel rewritten for speed and
-its first formulation (segue.testing.perf_reference, the scalar view-quality kernel), and checks
+its first formulation (segue.testing.perf_reference, the scalar view-quality kernel; their
+passes alternate), and checks
 that both give the same bytes:
 
     view_quality   SimulatedExtractor.view_quality   (C++: SSE, x^(1/4) without powf)
@@ -61,15 +62,18 @@ def record(world: str, sim_time_s: float):
     return frames, projections, scans
 
 
-def cpu_ms(fn, items, repeat: int) -> float:
-    """Best of ``repeat`` passes over ``items``: CPU ms per item."""
-    best = float("inf")
+def cpu_ms(old, new, items, repeat: int) -> tuple[float, float]:
+    """(old, new): best of ``repeat`` passes over ``items`` each, the passes of the two
+    alternating (so both see the same load): CPU ms per item."""
+    best = [float("inf"), float("inf")]
     for _ in range(repeat):
-        t0 = time.process_time()
-        for it in items:
-            fn(it)
-        best = min(best, time.process_time() - t0)
-    return 1e3 * best / max(len(items), 1)
+        for k, fn in enumerate((old, new)):
+            t0 = time.process_time()
+            for it in items:
+                fn(it)
+            best[k] = min(best[k], time.process_time() - t0)
+    n = max(len(items), 1)
+    return 1e3 * best[0] / n, 1e3 * best[1] / n
 
 
 def same(a, b) -> bool:
@@ -105,8 +109,7 @@ def main(argv=None) -> int:
             return ref.view_quality_reference(ex, f)
 
         ok = all(same(vq_new(f), vq_old(f)) for f in frames)
-        rows.append(("view_quality", cpu_ms(vq_old, frames, args.repeat),
-                     cpu_ms(vq_new, frames, args.repeat), ok, 5.0))
+        rows.append(("view_quality", *cpu_ms(vq_old, vq_new, frames, args.repeat), ok, 5.0))
 
         a, b = SimulatedExtractor(), SimulatedExtractor()
         ok = True
@@ -114,8 +117,8 @@ def main(argv=None) -> int:
             pf = a.extract(f)
             feats, logits = ref.extract_reference(b, f)
             ok &= same(pf.features, feats) and same(pf.logits, logits)
-        rows.append(("extract", cpu_ms(lambda f: ref.extract_reference(b, f), frames, args.repeat),
-                     cpu_ms(a.extract, frames, args.repeat), ok, 5.0))
+        rows.append(("extract", *cpu_ms(lambda f: ref.extract_reference(b, f), a.extract, frames,
+                                        args.repeat), ok, 5.0))
 
         from segue.mapping.projection import project_points
 
@@ -126,10 +129,9 @@ def main(argv=None) -> int:
                 (n.points_map, n.features, n.logits, n.ranges_m, n.uv),
                 (o.points_map, o.features, o.logits, o.ranges_m, o.uv))) and n.drops == o.drops
         rows.append(("project_points",
-                     cpu_ms(lambda it: ref.project_points_reference(*it[0], **it[1]), projections,
-                            args.repeat),
-                     cpu_ms(lambda it: project_points(*it[0], **it[1]), projections,
-                            args.repeat), ok, 5.0))
+                     *cpu_ms(lambda it: ref.project_points_reference(*it[0], **it[1]),
+                             lambda it: project_points(*it[0], **it[1]), projections,
+                             args.repeat), ok, 5.0))
 
         # the Embree cast is the same call in both: cast once, time the rest
         class Cached:
@@ -151,10 +153,9 @@ def main(argv=None) -> int:
                                               (m.ranges_m, r.ranges_m)))
         rng = np.random.default_rng(2)
         rows.append(("lidar.measure",
-                     cpu_ms(lambda it: ref.measure_reference(it[0], it[1], it[2], it[3], rng),
-                            cached, args.repeat),
-                     cpu_ms(lambda it: it[0].measure(it[1], it[2], it[3], rng), cached,
-                            args.repeat), ok, 10.0))
+                     *cpu_ms(lambda it: ref.measure_reference(it[0], it[1], it[2], it[3], rng),
+                             lambda it: it[0].measure(it[1], it[2], it[3], rng), cached,
+                             args.repeat), ok, 10.0))
 
     print(f"{'kernel':15s} {'first ms':>9s} {'now ms':>8s} {'ratio':>6s} {'same bits':>9s} "
           f"{'s per ' + format(args.episode_s, 'g') + ' s episode (first / now)':>36s}")
