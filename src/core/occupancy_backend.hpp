@@ -64,7 +64,7 @@ struct GridStore {
 //! Copies a row-major layer into a larger one: old cell (i, j) goes to (i + dx, j + dy).
 template <typename T>
 void regrowLayer(std::vector<T>& layer, int old_w, int old_h, int new_w, int new_h, int dx, int dy,
-                 T fill) {
+                 const T& fill) {
   std::vector<T> grown(static_cast<std::size_t>(new_w) * static_cast<std::size_t>(new_h), fill);
   for (int j = 0; j < old_h; ++j) {
     const auto src = layer.begin() + static_cast<std::ptrdiff_t>(j) * old_w;
@@ -111,7 +111,14 @@ class Backend {
 };
 
 std::unique_ptr<Backend> makeGrid2DBackend(const OccupancyMapperConfig& config);
-std::unique_ptr<Backend> makeColumnsBackend(const OccupancyMapperConfig& config);
+//! Implementation choices of the columns backend that leave its maps bit for bit as they are
+//! (the defaults are the fast ones; the tests compare them with the plain ones).
+struct ColumnsOptions {
+  //! Misses skip voxels already at the clamping minimum (they would stay there).
+  bool skip_settled_misses = true;
+};
+std::unique_ptr<Backend> makeColumnsBackend(const OccupancyMapperConfig& config,
+                                            const ColumnsOptions& options = ColumnsOptions{});
 std::unique_ptr<Backend> makeOctomapBackend(const OccupancyMapperConfig& config);
 
 }  // namespace segue::occupancy_detail

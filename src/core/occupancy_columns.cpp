@@ -33,8 +33,9 @@ namespace {
 
 class ColumnsBackend final : public Backend {
  public:
-  explicit ColumnsBackend(const OccupancyMapperConfig& c)
-      : l_hit_(quantize(probToLogOdds(c.prob_hit))),
+  ColumnsBackend(const OccupancyMapperConfig& c, const ColumnsOptions& options)
+      : skip_settled_(options.skip_settled_misses),
+        l_hit_(quantize(probToLogOdds(c.prob_hit))),
         l_miss_(quantize(probToLogOdds(c.prob_miss))),
         l_min_(quantize(probToLogOdds(c.clamp_min_prob))),
         l_max_(quantize(probToLogOdds(c.clamp_max_prob))),
@@ -60,13 +61,16 @@ class ColumnsBackend final : public Backend {
     std::size_t changed = 0;
     hit_cells_.clear();
     missed_cells_.clear();
-    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels.
-    auto update = [&](std::size_t cell, int b, int l) {
+    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels and its
+    // mask of voxels at the clamping minimum.
+    auto update = [&](std::size_t cell, CellScan& cs, int b, int l) {
       std::int8_t& v = logodds_[cell * nb + static_cast<std::size_t>(b)];
       const int was = v != kUnknownVoxel && v >= l_occupied_;
       const int now = l >= l_occupied_;
       v = static_cast<std::int8_t>(l);
       occupied_[cell] = static_cast<std::uint8_t>(occupied_[cell] + now - was);
+      const std::uint64_t bit = std::uint64_t{1} << b;
+      cs.settled = l == l_min_ ? (cs.settled | bit) : (cs.settled & ~bit);
     };
     // The output cell after a cell's updates: occupied when any voxel of its column is, else
     // free (a voxel is known now). Setting it once after several voxels of one kind (all
@@ -91,19 +95,24 @@ class ColumnsBackend final : public Backend {
     const double sy = g.toCellY(scan.origin_map_m.y());
     const double sz = scan.origin_map_m.z();
     const int l_miss = l_miss_, l_min = l_min_;
+    // Voxels at the clamping minimum stay there when missed (max(l_min + l_miss, l_min) =
+    // l_min: l_miss <= 0), their cell's count of occupied voxels and output cell with them (the
+    // output cell of a cell with a known voxel is always its column's projection): skipping
+    // them leaves the map bit for bit as it is (skip_settled_misses off: the plain updates).
+    const std::uint64_t settled_filter = skip_settled_ ? ~std::uint64_t{0} : 0u;
     // Misses the voxels of `mask` in a cell that this scan has not hit or missed yet.
     auto miss_mask = [&](std::size_t cell, std::uint64_t mask) {
       if (mask == 0) return;
       CellScan& cs = cell_scan_[cell];
-      std::uint64_t fresh = mask & ~(cs.hit | cs.miss);
-      if (fresh == 0) return;  // every voxel already hit or missed in this scan
+      std::uint64_t fresh = mask & ~(cs.hit | cs.miss | (cs.settled & settled_filter));
+      if (fresh == 0) return;  // every voxel already hit or missed in this scan, or settled
       if (cs.miss == 0) missed_cells_.push_back(cell);
       cs.miss |= fresh;
       while (fresh != 0) {
         const int b = __builtin_ctzll(fresh);
         fresh &= fresh - 1;
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
+        update(cell, cs, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
       }
       project(cell);
     };
@@ -161,12 +170,12 @@ class ColumnsBackend final : public Backend {
         const int b = __builtin_ctzll(hits);
         hits &= hits - 1;
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
+        update(cell, cs, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
       }
       project(cell);
     }
-    for (std::size_t cell : hit_cells_) cell_scan_[cell] = CellScan{};  // for the next scan
-    for (std::size_t cell : missed_cells_) cell_scan_[cell] = CellScan{};
+    for (std::size_t cell : hit_cells_) cell_scan_[cell].clearScan();  // for the next scan
+    for (std::size_t cell : missed_cells_) cell_scan_[cell].clearScan();
     stats.cells_changed += changed;
   }
 
@@ -202,14 +211,18 @@ class ColumnsBackend final : public Backend {
   }
   static constexpr double kGroupDeviationCells = 0.1;
 
+  bool skip_settled_;
   int l_hit_, l_miss_, l_min_, l_max_, l_occupied_;
   double z_min_, bin_m_;
   int bins_;
-  //! What the scan being inserted did to a cell's column, bit b: voxel b (zero between scans:
-  //! the cells it touched are reset at its end).
-  struct CellScan {
+  //! What the scan being inserted did to a cell's column, bit b: voxel b (hit and miss are
+  //! zero between scans: the cells it touched are reset at its end), and which of the column's
+  //! voxels are at the clamping minimum (kept across scans). One half cache line per cell.
+  struct alignas(32) CellScan {
     std::uint64_t hit = 0;
     std::uint64_t miss = 0;
+    std::uint64_t settled = 0;
+    void clearScan() { hit = miss = 0; }
   };
   std::vector<std::int8_t> logodds_;  //!< per voxel, cell-major (a column is contiguous)
   std::vector<CellScan> cell_scan_;
@@ -221,8 +234,9 @@ class ColumnsBackend final : public Backend {
 
 }  // namespace
 
-std::unique_ptr<Backend> makeColumnsBackend(const OccupancyMapperConfig& config) {
-  return std::make_unique<ColumnsBackend>(config);
+std::unique_ptr<Backend> makeColumnsBackend(const OccupancyMapperConfig& config,
+                                            const ColumnsOptions& options) {
+  return std::make_unique<ColumnsBackend>(config, options);
 }
 
 }  // namespace segue::occupancy_detail
