@@ -63,6 +63,44 @@ inline void columnPrefixes(const ColumnRay* members, std::size_t count,
   }
 }
 
+//! columnPrefixes' result, bit for bit, without recomputing the largest gap at every p: a new
+//! slope splits one gap of the sorted slopes (or adds one at an end), so the largest gap is the
+//! old one or one of the new gaps, unless the split gap was the largest (then it is recomputed).
+//! The gaps are the same differences of the same slopes, so their maximum is the same double.
+inline void columnPrefixesFast(const ColumnRay* members, std::size_t count,
+                               std::vector<ColumnPrefix>& prefix) {
+  prefix.resize(count + 1);
+  double slopes[kMaxColumnGroup];
+  ColumnPrefix acc{members[0].bin_slope, members[0].bin_slope, 0.0, members[0].s_from,
+                   members[0].s_end};
+  for (std::size_t p = 1; p <= count; ++p) {
+    const ColumnRay& m = members[p - 1];
+    std::size_t j = p - 1;  // insert m's slope into the sorted slopes[0 .. p-1)
+    while (j > 0 && slopes[j - 1] > m.bin_slope) {
+      slopes[j] = slopes[j - 1];
+      --j;
+    }
+    slopes[j] = m.bin_slope;
+    acc.min_slope = std::min(acc.min_slope, m.bin_slope);
+    acc.max_slope = std::max(acc.max_slope, m.bin_slope);
+    acc.max_s_from = std::max(acc.max_s_from, m.s_from);
+    acc.min_s_end = std::min(acc.min_s_end, m.s_end);
+    if (p >= 2) {
+      const bool inner = j > 0 && j + 1 < p;  // between slopes[j - 1] and slopes[j + 1]
+      if (inner && slopes[j + 1] - slopes[j - 1] >= acc.max_gap) {
+        acc.max_gap = 0.0;  // the largest gap was split: recompute
+        for (std::size_t k = 1; k < p; ++k) {
+          acc.max_gap = std::max(acc.max_gap, slopes[k] - slopes[k - 1]);
+        }
+      } else {
+        if (j > 0) acc.max_gap = std::max(acc.max_gap, slopes[j] - slopes[j - 1]);
+        if (j + 1 < p) acc.max_gap = std::max(acc.max_gap, slopes[j + 1] - slopes[j]);
+      }
+    }
+    prefix[p] = acc;
+  }
+}
+
 //! Voxels b0 .. b1 (0 <= b0, b1 <= 63) as a mask; empty when b0 > b1.
 inline std::uint64_t voxelRun(int b0, int b1) {
   return (~std::uint64_t{0} >> (63 - b1)) & (~std::uint64_t{0} << b0);
@@ -157,7 +195,7 @@ class ColumnGroupWalker {
   void walk(double x0, double y0, double ux, double uy, const ColumnRay* members,
             std::size_t count, std::size_t width, int bins, MissMask&& miss_mask,
             Prefetch&& prefetch) {
-    columnPrefixes(members, count, prefix_);
+    columnPrefixesFast(members, count, prefix_);
     traceCells(x0, y0, ux, uy, members, count, width, bins);
     if (first_slow_ < cells_.size()) {
       std::fill(acc_.begin() + static_cast<std::ptrdiff_t>(first_slow_), acc_.end(), 0u);

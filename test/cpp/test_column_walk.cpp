@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <random>
@@ -17,6 +18,7 @@
 #include <vector>
 
 #include "../../src/core/column_walk.hpp"
+#include "../../src/core/occupancy_backend.hpp"
 #include "segue/core/line_walk.hpp"
 #include "segue/core/occupancy_mapper.hpp"
 
@@ -305,6 +307,107 @@ TEST(ColumnWalk, ColumnsMatchAPerBeamReferenceOnSeededRooms) {
     EXPECT_GT(both, 3000);
     EXPECT_GE(double(agree) / both, 0.99);
     EXPECT_LT(only_one, 0.01 * known);
+  }
+}
+
+TEST(ColumnWalk, FastPrefixesAreThePlainOnesBitForBit) {
+  // Random groups (firing columns with repeated slopes, slopes on quarter steps, arbitrary
+  // ones): every prefix of the incremental largest gap equals the recomputed one exactly.
+  std::mt19937 gen(11);
+  std::vector<ColumnPrefix> plain, fast;
+  for (int n = 0; n < 20000; ++n) {
+    const GroupCase g = randomGroup(gen);
+    segue::occupancy_detail::columnPrefixes(g.members.data(), g.members.size(), plain);
+    segue::occupancy_detail::columnPrefixesFast(g.members.data(), g.members.size(), fast);
+    ASSERT_EQ(plain.size(), fast.size());
+    for (std::size_t p = 1; p < plain.size(); ++p) {
+      ASSERT_EQ(std::memcmp(&plain[p], &fast[p], sizeof(ColumnPrefix)), 0)
+          << "group " << n << " prefix " << p << ": gap " << plain[p].max_gap << " vs "
+          << fast[p].max_gap;
+    }
+  }
+}
+
+//! A scan for the columns backend as the front end would give it: firing columns of 16 rings
+//! (random ranges, each ring a random kind), a few stray rays, now and then a part that clears
+//! only from or up to somewhere; the sensor near (x, y) [m], 0.45 m high.
+segue::occupancy_detail::PreparedScan randomPreparedScan(double x, double y, std::mt19937& gen) {
+  using segue::occupancy_detail::Ray2D;
+  using segue::occupancy_detail::RayKind;
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  segue::occupancy_detail::PreparedScan scan;
+  scan.origin_map_m = Eigen::Vector3d(x + 0.05 * u(gen), y + 0.05 * u(gen), 0.45);
+  const int columns = 360;
+  for (int c = 0; c < columns; ++c) {
+    const double az = 2.0 * kPi * (c + 0.2 * u(gen)) / columns;
+    for (int ring = 0; ring < 16; ++ring) {
+      const double el = (-15.0 + 2.0 * ring) * kPi / 180.0;
+      const double range = u(gen) < 0.05 ? 0.3 * u(gen) : 0.5 + 5.5 * u(gen);
+      Ray2D r{scan.origin_map_m.x() + range * std::cos(el) * std::cos(az),
+              scan.origin_map_m.y() + range * std::cos(el) * std::sin(az), RayKind::kHit};
+      r.end_z_m = 0.45 + range * std::sin(el);
+      const double k = u(gen);
+      r.kind = r.end_z_m < 0.1    ? RayKind::kClearToEnd
+               : k < 0.15       ? RayKind::kClearBeforeEnd
+               : k < 0.2        ? RayKind::kIgnored
+                                : RayKind::kHit;
+      if (u(gen) < 0.05) r.clear_from = 0.5 * u(gen);
+      if (u(gen) < 0.05) r.clear_to = r.clear_from + (1.0 - r.clear_from) * u(gen);
+      scan.rays.push_back(r);
+    }
+    if (u(gen) < 0.05) {  // a stray point
+      Ray2D r{x + 6.0 * (u(gen) - 0.5), y + 6.0 * (u(gen) - 0.5), RayKind::kHit};
+      r.end_z_m = 2.0 * u(gen);
+      scan.rays.push_back(r);
+    }
+  }
+  return scan;
+}
+
+TEST(ColumnWalk, SkippingSettledMissesGivesThePlainUpdatesMapsBitForBit) {
+  // Two columns backends, misses on voxels at the clamping minimum skipped in one and applied
+  // in the other, map the same seeded scans; after every scan the grids, every voxel's log-odds
+  // and the counts of changed cells must be equal. The sensor stays within a few cells, so most
+  // free voxels near it are missed scan after scan and reach the minimum (5 misses with the
+  // defaults) early on; hits come and go where the random ranges put them.
+  using segue::occupancy_detail::ColumnsOptions;
+  using segue::occupancy_detail::GridStore;
+  using segue::occupancy_detail::makeColumnsBackend;
+  for (unsigned seed : {3u, 4u, 5u}) {
+    OccupancyMapperConfig c;
+    if (seed == 5u) c.prob_miss = 0.3;  // another miss step (2 misses from unknown to the minimum)
+    ColumnsOptions plain;
+    plain.skip_settled_misses = false;
+    auto fast = makeColumnsBackend(c, ColumnsOptions{});
+    auto ref = makeColumnsBackend(c, plain);
+    GridStore grid_fast, grid_ref;
+    const int w = 400, h = 400;  // 20 m x 20 m at 0.05 m, origin (0, 0)
+    for (GridStore* g : {&grid_fast, &grid_ref}) {
+      g->geometry.resolution_m = c.resolution_m;
+      g->geometry.width = w;
+      g->geometry.height = h;
+      g->data.assign(static_cast<std::size_t>(w) * h, OccupancyMapper::kUnknown);
+    }
+    fast->onGrow(0, 0, w, h, 0, 0);
+    ref->onGrow(0, 0, w, h, 0, 0);
+    std::mt19937 gen(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::size_t changed = 0;
+    for (int s = 0; s < 25; ++s) {
+      const auto scan = randomPreparedScan(10.0 + 0.1 * u(gen), 10.0 + 0.1 * u(gen), gen);
+      segue::OccupancyScanStats st_fast, st_ref;
+      fast->insert(scan, grid_fast, st_fast);
+      ref->insert(scan, grid_ref, st_ref);
+      ASSERT_EQ(st_fast.cells_changed, st_ref.cells_changed) << "seed " << seed << " scan " << s;
+      ASSERT_EQ(grid_fast.data, grid_ref.data) << "seed " << seed << " scan " << s;
+      ASSERT_EQ(fast->digest(segue::occupancy_detail::kFnvOffset),
+                ref->digest(segue::occupancy_detail::kFnvOffset))
+          << "seed " << seed << " scan " << s;
+      changed += st_ref.cells_changed;
+    }
+    EXPECT_GT(changed, 5000u);  // the scans map something
+    EXPECT_GT(std::count(grid_ref.data.begin(), grid_ref.data.end(), OccupancyMapper::kOccupied),
+              100);
   }
 }
 
