@@ -61,16 +61,13 @@ class ColumnsBackend final : public Backend {
     std::size_t changed = 0;
     hit_cells_.clear();
     missed_cells_.clear();
-    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels and its
-    // mask of voxels at the clamping minimum.
-    auto update = [&](std::size_t cell, CellScan& cs, int b, int l) {
+    // Voxel b of a cell moves to log-odds l: keep the cell's count of occupied voxels.
+    auto update = [&](std::size_t cell, int b, int l) {
       std::int8_t& v = logodds_[cell * nb + static_cast<std::size_t>(b)];
       const int was = v != kUnknownVoxel && v >= l_occupied_;
       const int now = l >= l_occupied_;
       v = static_cast<std::int8_t>(l);
       occupied_[cell] = static_cast<std::uint8_t>(occupied_[cell] + now - was);
-      const std::uint64_t bit = std::uint64_t{1} << b;
-      cs.settled = l == l_min_ ? (cs.settled | bit) : (cs.settled & ~bit);
     };
     // The output cell after a cell's updates: occupied when any voxel of its column is, else
     // free (a voxel is known now). Setting it once after several voxels of one kind (all
@@ -94,7 +91,7 @@ class ColumnsBackend final : public Backend {
     const double sx = g.toCellX(scan.origin_map_m.x());
     const double sy = g.toCellY(scan.origin_map_m.y());
     const double sz = scan.origin_map_m.z();
-    const int l_miss = l_miss_, l_min = l_min_;
+    const int l_miss = l_miss_, l_min = l_min_, l_occupied = l_occupied_;
     // Voxels at the clamping minimum stay there when missed (max(l_min + l_miss, l_min) =
     // l_min: l_miss <= 0), their cell's count of occupied voxels and output cell with them (the
     // output cell of a cell with a known voxel is always its column's projection): skipping
@@ -108,12 +105,23 @@ class ColumnsBackend final : public Backend {
       if (fresh == 0) return;  // every voxel already hit or missed in this scan, or settled
       if (cs.miss == 0) missed_cells_.push_back(cell);
       cs.miss |= fresh;
+      // update() for each voxel, with the cell's count and mask in registers (the int8 stores
+      // may alias them in memory): the count moves by the sum of the voxels' changes; a missed
+      // voxel ends at the minimum or above it, so the mask only gains bits.
+      std::int8_t* column = logodds_.data() + cell * nb;
+      int occupied_change = 0;
+      std::uint64_t at_min = 0;
       while (fresh != 0) {
         const int b = __builtin_ctzll(fresh);
         fresh &= fresh - 1;
-        const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, cs, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
+        const int v = column[b];
+        const int l = std::max((v == kUnknownVoxel ? 0 : v) + l_miss, l_min);
+        occupied_change += (l >= l_occupied) - (v != kUnknownVoxel && v >= l_occupied);
+        column[b] = static_cast<std::int8_t>(l);
+        at_min |= static_cast<std::uint64_t>(l == l_min) << b;
       }
+      occupied_[cell] = static_cast<std::uint8_t>(occupied_[cell] + occupied_change);
+      cs.settled |= at_min;
       project(cell);
     };
 
@@ -170,8 +178,10 @@ class ColumnsBackend final : public Backend {
         const int b = __builtin_ctzll(hits);
         hits &= hits - 1;
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, cs, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
+        update(cell, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
       }
+      cs.settled &= ~cs.hit;  // a hit raises a voxel above the minimum (or keeps it: clearing
+                              // the bit then only costs a miss update)
       project(cell);
     }
     for (std::size_t cell : hit_cells_) cell_scan_[cell].clearScan();  // for the next scan
