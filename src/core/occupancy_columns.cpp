@@ -5,7 +5,9 @@
 // obstacle_max_z_m], column_bin_height_m high each (at most 64), with OctoMap's sensor model:
 // log-odds per voxel, one update per voxel per scan (a hit wins over misses), clamped. What a
 // scan did to a column is a pair of 64-bit masks, so the many rays that cross a cell near the
-// sensor cost a mask test each. A ray is walked in 3D
+// sensor cost a mask test each; a third mask, kept across scans, holds the voxels at the
+// clamping minimum, which a miss leaves as they are (most of the free space of a mapped
+// area): their misses cost that test too, without reading the column. A ray is walked in 3D
 // through these voxels: in each 2D cell that it crosses (Amanatides & Woo, as walkLine2D), the
 // voxels between its heights at the cell's entry and exit are missed; its endpoint's voxel is hit.
 // A cell of the output grid is occupied when any voxel of its column is occupied, free when some
@@ -116,7 +118,8 @@ class ColumnsBackend final : public Backend {
         fresh &= fresh - 1;
         const int v = column[b];
         const int l = std::max((v == kUnknownVoxel ? 0 : v) + l_miss, l_min);
-        occupied_change += (l >= l_occupied) - (v != kUnknownVoxel && v >= l_occupied);
+        // (an unknown voxel, -128, is below any quantized l_occupied: no test for it)
+        occupied_change += (l >= l_occupied) - (v >= l_occupied);
         column[b] = static_cast<std::int8_t>(l);
         at_min |= static_cast<std::uint64_t>(l == l_min) << b;
       }
