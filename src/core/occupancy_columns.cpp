@@ -5,7 +5,9 @@
 // obstacle_max_z_m], column_bin_height_m high each (at most 64), with OctoMap's sensor model:
 // log-odds per voxel, one update per voxel per scan (a hit wins over misses), clamped. What a
 // scan did to a column is a pair of 64-bit masks, so the many rays that cross a cell near the
-// sensor cost a mask test each. A ray is walked in 3D
+// sensor cost a mask test each; a third mask, kept across scans, holds the voxels at the
+// clamping minimum, which a miss leaves as they are (most of the free space of a mapped
+// area): their misses cost that test too, without reading the column. A ray is walked in 3D
 // through these voxels: in each 2D cell that it crosses (Amanatides & Woo, as walkLine2D), the
 // voxels between its heights at the cell's entry and exit are missed; its endpoint's voxel is hit.
 // A cell of the output grid is occupied when any voxel of its column is occupied, free when some
@@ -33,8 +35,9 @@ namespace {
 
 class ColumnsBackend final : public Backend {
  public:
-  explicit ColumnsBackend(const OccupancyMapperConfig& c)
-      : l_hit_(quantize(probToLogOdds(c.prob_hit))),
+  ColumnsBackend(const OccupancyMapperConfig& c, const ColumnsOptions& options)
+      : skip_settled_(options.skip_settled_misses),
+        l_hit_(quantize(probToLogOdds(c.prob_hit))),
         l_miss_(quantize(probToLogOdds(c.prob_miss))),
         l_min_(quantize(probToLogOdds(c.clamp_min_prob))),
         l_max_(quantize(probToLogOdds(c.clamp_max_prob))),
@@ -90,21 +93,38 @@ class ColumnsBackend final : public Backend {
     const double sx = g.toCellX(scan.origin_map_m.x());
     const double sy = g.toCellY(scan.origin_map_m.y());
     const double sz = scan.origin_map_m.z();
-    const int l_miss = l_miss_, l_min = l_min_;
+    const int l_miss = l_miss_, l_min = l_min_, l_occupied = l_occupied_;
+    // Voxels at the clamping minimum stay there when missed (max(l_min + l_miss, l_min) =
+    // l_min: l_miss <= 0), their cell's count of occupied voxels and output cell with them (the
+    // output cell of a cell with a known voxel is always its column's projection): skipping
+    // them leaves the map bit for bit as it is (skip_settled_misses off: the plain updates).
+    const std::uint64_t settled_filter = skip_settled_ ? ~std::uint64_t{0} : 0u;
     // Misses the voxels of `mask` in a cell that this scan has not hit or missed yet.
     auto miss_mask = [&](std::size_t cell, std::uint64_t mask) {
       if (mask == 0) return;
       CellScan& cs = cell_scan_[cell];
-      std::uint64_t fresh = mask & ~(cs.hit | cs.miss);
-      if (fresh == 0) return;  // every voxel already hit or missed in this scan
+      std::uint64_t fresh = mask & ~(cs.hit | cs.miss | (cs.settled & settled_filter));
+      if (fresh == 0) return;  // every voxel already hit or missed in this scan, or settled
       if (cs.miss == 0) missed_cells_.push_back(cell);
       cs.miss |= fresh;
+      // update() for each voxel, with the cell's count and mask in registers (the int8 stores
+      // may alias them in memory): the count moves by the sum of the voxels' changes; a missed
+      // voxel ends at the minimum or above it, so the mask only gains bits.
+      std::int8_t* column = logodds_.data() + cell * nb;
+      int occupied_change = 0;
+      std::uint64_t at_min = 0;
       while (fresh != 0) {
         const int b = __builtin_ctzll(fresh);
         fresh &= fresh - 1;
-        const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
-        update(cell, b, std::max((l == kUnknownVoxel ? 0 : l) + l_miss, l_min));
+        const int v = column[b];
+        const int l = std::max((v == kUnknownVoxel ? 0 : v) + l_miss, l_min);
+        // (an unknown voxel, -128, is below any quantized l_occupied: no test for it)
+        occupied_change += (l >= l_occupied) - (v >= l_occupied);
+        column[b] = static_cast<std::int8_t>(l);
+        at_min |= static_cast<std::uint64_t>(l == l_min) << b;
       }
+      occupied_[cell] = static_cast<std::uint8_t>(occupied_[cell] + occupied_change);
+      cs.settled |= at_min;
       project(cell);
     };
 
@@ -163,10 +183,12 @@ class ColumnsBackend final : public Backend {
         const int l = logodds_[cell * nb + static_cast<std::size_t>(b)];
         update(cell, b, std::min((l == kUnknownVoxel ? 0 : l) + l_hit_, l_max_));
       }
+      cs.settled &= ~cs.hit;  // a hit raises a voxel above the minimum (or keeps it: clearing
+                              // the bit then only costs a miss update)
       project(cell);
     }
-    for (std::size_t cell : hit_cells_) cell_scan_[cell] = CellScan{};  // for the next scan
-    for (std::size_t cell : missed_cells_) cell_scan_[cell] = CellScan{};
+    for (std::size_t cell : hit_cells_) cell_scan_[cell].clearScan();  // for the next scan
+    for (std::size_t cell : missed_cells_) cell_scan_[cell].clearScan();
     stats.cells_changed += changed;
   }
 
@@ -202,14 +224,18 @@ class ColumnsBackend final : public Backend {
   }
   static constexpr double kGroupDeviationCells = 0.1;
 
+  bool skip_settled_;
   int l_hit_, l_miss_, l_min_, l_max_, l_occupied_;
   double z_min_, bin_m_;
   int bins_;
-  //! What the scan being inserted did to a cell's column, bit b: voxel b (zero between scans:
-  //! the cells it touched are reset at its end).
-  struct CellScan {
+  //! What the scan being inserted did to a cell's column, bit b: voxel b (hit and miss are
+  //! zero between scans: the cells it touched are reset at its end), and which of the column's
+  //! voxels are at the clamping minimum (kept across scans). One half cache line per cell.
+  struct alignas(32) CellScan {
     std::uint64_t hit = 0;
     std::uint64_t miss = 0;
+    std::uint64_t settled = 0;
+    void clearScan() { hit = miss = 0; }
   };
   std::vector<std::int8_t> logodds_;  //!< per voxel, cell-major (a column is contiguous)
   std::vector<CellScan> cell_scan_;
@@ -221,8 +247,9 @@ class ColumnsBackend final : public Backend {
 
 }  // namespace
 
-std::unique_ptr<Backend> makeColumnsBackend(const OccupancyMapperConfig& config) {
-  return std::make_unique<ColumnsBackend>(config);
+std::unique_ptr<Backend> makeColumnsBackend(const OccupancyMapperConfig& config,
+                                            const ColumnsOptions& options) {
+  return std::make_unique<ColumnsBackend>(config, options);
 }
 
 }  // namespace segue::occupancy_detail
