@@ -7,22 +7,7 @@ from segue.grid import FREE, OCCUPIED, GridGeometry, OccupancyGrid
 from segue.navigation import GoalState, Pose2D
 from segue.sim.navigation_server import NavigationConfig, NavigationServer
 from segue.sim.robot import DiffDriveRobot, RobotConfig
-
-
-class _Wall:
-    """Points the footprint box (grown by ``margin_m``) may not contain."""
-
-    def __init__(self, points, margin_m=0.0):
-        self.points = np.asarray(points, float).reshape(-1, 2)
-        cfg = RobotConfig()
-        self.half_l, self.half_w = cfg.length_m / 2 + margin_m, cfg.width_m / 2 + margin_m
-
-    def collides(self, x, y, yaw):
-        p = self.points - (x, y)
-        c, s = np.cos(yaw), np.sin(yaw)
-        bx = c * p[:, 0] + s * p[:, 1]
-        by = -s * p[:, 0] + c * p[:, 1]
-        return bool(np.any((np.abs(bx) <= self.half_l) & (np.abs(by) <= self.half_w)))
+from segue.testing.collision import PointObstacles
 
 
 def test_still_runs_are_found_and_tested_for_contact():
@@ -43,7 +28,7 @@ def test_still_runs_are_found_and_tested_for_contact():
 
 
 def _drive(wall, goal, start, g):
-    robot = DiffDriveRobot(RobotConfig(), _Wall(wall), start)
+    robot = DiffDriveRobot(RobotConfig(), PointObstacles(wall), start)
     server = NavigationServer(NavigationConfig())
     server.send_goal(goal)
     t, traj = 0.0, []
@@ -63,7 +48,7 @@ def test_an_episode_that_stalled_has_a_still_run_in_contact():
     for x, y in wall:
         cx, cy = g.geometry.world_to_cell(x, y)
         g.data[int(cy), int(cx)] = OCCUPIED
-    grown = _Wall(wall, margin_m=0.6 * RobotConfig().collision_resolution_m)
+    grown = PointObstacles(wall, margin_m=0.6 * RobotConfig().collision_resolution_m)
     server, traj = _drive(wall, Pose2D(2.05, 2.0, 0.5), (2.0, 2.0, 0.0), g)
     assert server.num_stalls >= 1
     runs = still_runs(traj, grown.collides)

@@ -13,6 +13,7 @@ from segue.sim.navigation_server import (
 from segue.sim.planner import PlannerConfig, build_costmap, path_blocked, plan
 from segue.sim.robot import DiffDriveRobot, RobotConfig
 from segue.sim.simulator import SimConfig, Simulator
+from segue.testing.collision import PointObstacles
 from segue.testing.dijkstra import dijkstra_search
 
 RES = 0.05
@@ -354,22 +355,6 @@ def test_front_check_turns_instead_of_driving_a_corner_into_a_wall():
     assert off._follow(*pose, 2.5, g)[0] > 0.0
 
 
-class _Posts:
-    """A collision model of thin posts (points) that the footprint box may not contain."""
-
-    def __init__(self, points):
-        self.points = np.asarray(points, float).reshape(-1, 2)
-        cfg = RobotConfig()
-        self.half_l, self.half_w = cfg.length_m / 2, cfg.width_m / 2
-
-    def collides(self, x, y, yaw):
-        p = self.points - (x, y)
-        c, s = np.cos(yaw), np.sin(yaw)
-        bx = c * p[:, 0] + s * p[:, 1]
-        by = -s * p[:, 0] + c * p[:, 1]
-        return bool(np.any((np.abs(bx) <= self.half_l) & (np.abs(by) <= self.half_w)))
-
-
 def _wedged_at_a_post(config=None):
     """The robot at its goal's position, a wall segment 1 cm behind the left half of its rear
     edge: the turn to the goal's yaw (left, +0.5 rad) swings the rear-left corner into it after
@@ -380,7 +365,7 @@ def _wedged_at_a_post(config=None):
     for x, y in wall:
         cx, cy = g.geometry.world_to_cell(x, y)
         g.data[int(cy), int(cx)] = OCCUPIED
-    robot = DiffDriveRobot(RobotConfig(), _Posts(wall), (2.0, 2.0, 0.0))
+    robot = DiffDriveRobot(RobotConfig(), PointObstacles(wall), (2.0, 2.0, 0.0))
     server = NavigationServer(config)
     server.send_goal(Pose2D(2.05, 2.0, 0.5))
     drive(server, robot, lambda t: g, max_s=120)
