@@ -185,16 +185,28 @@ def test_lidar_measure_matches_its_first_formulation():
 @pytest.mark.skipif(core is None or not hasattr(core, "patch_minimum"),
                     reason="segue._core without patch_minimum")
 def test_patch_minimum_is_numpys_minimum_at():
+    """Bit for bit numpy's ``minimum.at`` on positive depths with ties and NaN (all that
+    project_points passes: it keeps camera z > min_depth_m > 0). On signed zeros numpy's own
+    tie rule changed between versions (numpy 1.17, the robot's, keeps the first of 0.0 and
+    -0.0), so there the kernel is checked against its rule, ``(a < b or a is NaN) ? a : b``."""
     rng = np.random.default_rng(13)
     for n, size in ((0, 5), (1, 1), (50, 7), (7000, 1196)):
         pid = rng.integers(0, size, n).astype(np.int64)
         depth = rng.uniform(0.05, 10.0, n)
         depth[rng.random(n) < 0.05] = 1.5  # ties
         if n > 10:
-            depth[3], depth[4], depth[5] = 0.0, -0.0, np.nan  # signed zeros, NaN propagates
-            pid[3] = pid[4] = pid[6]
+            depth[3] = np.nan  # NaN propagates
+            pid[3] = pid[6]
         ref = np.full(size, np.inf)
         np.minimum.at(ref, pid, depth)
         assert same_bits(core.patch_minimum(pid, depth, size), ref), n
+        if n > 10:
+            depth[4], depth[5] = 0.0, -0.0  # signed zeros: the kernel's rule, element by element
+            pid[4] = pid[5]
+            rule = np.full(size, np.inf)
+            for i, d in zip(pid, depth):
+                a = rule[i]
+                rule[i] = a if (a < d or np.isnan(a)) else d
+            assert same_bits(core.patch_minimum(pid, depth, size), rule), n
     with pytest.raises(IndexError):
         core.patch_minimum(np.array([0, 3], np.int64), np.array([1.0, 2.0]), 3)
