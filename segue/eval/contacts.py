@@ -97,12 +97,13 @@ def check_runs(runs_dir: str | Path, config: ContactCheckConfig | None = None,
             margin = cfg.margin_m if cfg.margin_m is not None else \
                 0.6 * base.collision_resolution_m
             robot = RobotConfig(collision_margin_m=base.collision_margin_m + margin)
-            models[world] = CollisionModel(_load_world(resolve_world(world)), robot)
+            world_model = _load_world(resolve_world(world))  # type: ignore[no-untyped-call]
+            models[world] = CollisionModel(world_model, robot)
         out[traj.parent.name] = still_runs(np.load(traj), models[world].collides, cfg)
     return out
 
 
-def main(argv=None) -> int:
+def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("runs", help="an evaluation's runs/ folder (one folder per episode)")
     ap.add_argument("--json", help="also write {episode: [contact runs]} here")

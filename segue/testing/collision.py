@@ -1,6 +1,8 @@
 """A collision model for tests: thin obstacles (points) that the footprint box may not contain."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from segue.sim.robot import RobotConfig
@@ -10,7 +12,7 @@ class PointObstacles:
     """``collides(x, y, yaw)`` as :class:`segue.sim.robot.CollisionModel`'s, for the given
     obstacle points [m] and the Jackal's footprint grown by ``margin_m`` on every side."""
 
-    def __init__(self, points, margin_m: float = 0.0) -> None:
+    def __init__(self, points: Any, margin_m: float = 0.0) -> None:
         self.points = np.asarray(points, float).reshape(-1, 2)
         cfg = RobotConfig()
         self.half_l = cfg.length_m / 2 + margin_m
