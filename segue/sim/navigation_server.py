@@ -111,7 +111,9 @@ class NavigationConfig:
     stall_timeout_s: float = 1.0
     #: how far a nudge drives straight [m]: backwards after a stalled forward motion, forwards
     #: after a stalled backward one, forwards then backwards (alternating) after a stalled turn
-    #: on the spot; only where the map shows the strip free
+    #: on the spot; only where the map shows the strip free. Where it shows an occupied cell
+    #: within this strip, the nudge is as long as the free part of the strip, in steps of half a
+    #: map cell (the strip test's sampling step, the finest the map resolves), down to one step
     nudge_distance_m: float = 0.1
     max_nudges_per_goal: int = 4  #: then stalls are left to the stuck watchdog and recovery
     #: extra clearance of the plans after a stall, for the rest of the goal [m]: the planner's
@@ -209,6 +211,7 @@ class NavigationServer:
         self._nudging = 0  # +1 forwards, -1 backwards, 0 not nudging
         self._nudge_start_s = 0.0
         self._nudge_start_pose: tuple[float, float] = (0.0, 0.0)
+        self._nudge_length_m = 0.0  # this nudge's [m]
         self._nudges = 0  # this goal's
         self._careful = False  # plans keep stall_clearance_m more clearance (this goal)
 
@@ -381,39 +384,57 @@ class NavigationServer:
         if self._nudges >= c.max_nudges_per_goal:
             what += f"no nudge ({c.max_nudges_per_goal} this goal already)"
             dirs = ()
-        half_l = 0.5 * c.footprint_length_m
         for d in dirs:
-            x0, x1 = ((half_l, half_l + c.nudge_distance_m) if d > 0
-                      else (-half_l - c.nudge_distance_m, -half_l))
-            if self._strip_clear(x, y, yaw, x0, x1, occupancy):
+            length = self._nudge_length(x, y, yaw, d, occupancy)
+            if length > 0:
                 self._nudges += 1
                 self.num_nudges += 1
                 self._nudging = d
+                self._nudge_length_m = length
                 self._nudge_start_s = self.time_s
                 self._nudge_start_pose = (x, y)
                 self._stuck_ref = (x, y, yaw)
                 self._stuck_ref_s = self.time_s
                 self.stall_log.append((self.time_s, x, y, yaw, what + (
-                    "nudge forwards" if d > 0 else "nudge backwards")))
+                    "nudge forwards" if d > 0 else "nudge backwards")
+                    + ("" if length >= c.nudge_distance_m else f" {length:.3f} m")))
                 log.info("navigation goal %d: stalled at (%.2f, %.2f, %.2f) commanding "
-                         "(%.2f, %.2f); nudging %s %.2f m", self._pursued.goal_id, x, y, yaw,
+                         "(%.2f, %.2f); nudging %s %.3f m", self._pursued.goal_id, x, y, yaw,
                          self._stall_cmd[0], self._stall_cmd[1],
-                         "forwards" if d > 0 else "backwards", c.nudge_distance_m)
+                         "forwards" if d > 0 else "backwards", length)
                 return self._nudge(x, y, yaw)
         if dirs:
             what += "no nudge (the map shows obstacles in the way)"
         self.stall_log.append((self.time_s, x, y, yaw, what))
         return None
 
+    def _nudge_length(self, x: float, y: float, yaw: float, d: int,
+                      occupancy: OccupancyGrid) -> float:
+        """How far a nudge in direction ``d`` (+1 forwards, -1 backwards) may go [m]:
+        ``nudge_distance_m`` where the map shows that strip free, else the longest free strip
+        in steps of half a map cell; 0 when not even one step is free."""
+        c = self.config
+        half_l = 0.5 * c.footprint_length_m
+        step = 0.5 * occupancy.geometry.resolution_m
+        lengths = [c.nudge_distance_m]
+        lengths += [k * step for k in range(int(np.ceil(c.nudge_distance_m / step - 1e-9)) - 1,
+                                            0, -1)]
+        for length in lengths:
+            x0, x1 = (half_l, half_l + length) if d > 0 else (-half_l - length, -half_l)
+            if self._strip_clear(x, y, yaw, x0, x1, occupancy):
+                return float(length)
+        return 0.0
+
     def _nudge(self, x: float, y: float, yaw: float) -> tuple[float, float]:
-        """Drive straight until ``nudge_distance_m`` is covered or the nudge stalls too; then
+        """Drive straight until the nudge's length is covered or the nudge stalls too; then
         replan with ``stall_clearance_m`` more clearance."""
         c = self.config
         x0, y0 = self._nudge_start_pose
         elapsed = self.time_s - self._nudge_start_s
         moved = float(np.hypot(x - x0, y - y0))
         speed = c.backup_speed_mps
-        if moved >= c.nudge_distance_m - 1e-9 or elapsed >= 3.0 * c.nudge_distance_m / speed \
+        length = self._nudge_length_m
+        if moved >= length - 1e-9 or elapsed >= 3.0 * length / speed \
                 or (elapsed >= c.stall_timeout_s and moved < 1e-3):
             self._nudging = 0
             self._careful = True

@@ -385,6 +385,50 @@ def test_a_stalled_turn_is_nudged_free_and_the_goal_reached():
     assert "no progress after recovery" in off.status_text()
 
 
+def _wedged_between_walls(config=None, server_cls=NavigationServer):
+    """The robot at its goal's position, a wall 1 cm in front of the right half of its front
+    edge (the turn to the goal's yaw, left, swings the front-right corner into it at once), and
+    a second wall behind the right half of the rear, 0.146-0.15 m behind the rear edge: its map
+    cell reaches into the 0.1 m strip behind, so a full nudge is refused, yet 0.075 m of it is
+    free. As in the Bookstore's No Score IS seed 4 (a front corner at a shelf, a wall behind)."""
+    front = [(2.0 + 0.264, 2.0 + y) for y in np.arange(-0.5, -0.04, 0.01)]
+    rear = [(1.60, 2.0 + y) for y in np.arange(-0.5, -0.09, 0.01)]
+    g = grid()
+    for x, y in front + rear:
+        cx, cy = g.geometry.world_to_cell(x, y)
+        g.data[int(cy), int(cx)] = OCCUPIED
+    robot = DiffDriveRobot(RobotConfig(), PointObstacles(front + rear), (2.0, 2.0, 0.0))
+    server = server_cls(config)
+    server.send_goal(Pose2D(2.0, 2.0, 0.5))
+    drive(server, robot, lambda t: g, max_s=120)
+    return server, robot, g
+
+
+def test_a_nudge_is_as_long_as_the_map_shows_free():
+    server, robot, g = _wedged_between_walls()
+    assert server.state() == GoalState.SUCCEEDED, server.status_text()
+    assert server.num_recoveries == 0
+    # forwards holds the front wall at once; backwards, the full 0.1 m strip holds the rear
+    # wall's cell, 0.075 m (three half-cell steps) does not
+    assert server.stall_log[0][4] == "stalled; nudge backwards 0.075 m", server.stall_log
+    assert abs(np.angle(np.exp(1j * (robot.pose[2] - 0.5)))) <= server.config.yaw_goal_tolerance_rad
+    # the lengths themselves: the full one where the strip is free, none where a wall touches
+    probe = NavigationServer()
+    assert probe._nudge_length(2.0, 2.0, 0.0, -1, g) == pytest.approx(0.075)
+    assert probe._nudge_length(2.0, 2.0, 0.0, 1, g) == 0.0
+    assert probe._nudge_length(3.0, 2.0, 0.0, 1, g) == probe.config.nudge_distance_m
+    # with nudges of the full length only (the rule before), the same wedge aborts
+
+    class FullLengthOnly(NavigationServer):
+        def _nudge_length(self, x, y, yaw, d, occupancy):
+            length = super()._nudge_length(x, y, yaw, d, occupancy)
+            return length if length >= self.config.nudge_distance_m else 0.0
+
+    full_only, _, _ = _wedged_between_walls(server_cls=FullLengthOnly)
+    assert full_only.num_nudges == 0 and full_only.num_stalls >= 1
+    assert full_only.state() == GoalState.ABORTED, full_only.status_text()
+
+
 def test_free_driving_never_stalls():
     """Stall handling only acts on contact: a drive without any leaves its counters at 0 (so an
     episode without contact drives exactly as with ``stall_timeout_s`` 0)."""
