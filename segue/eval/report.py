@@ -232,31 +232,47 @@ def cost_notes(rows: Sequence[dict[str, Any]], worlds: Sequence[str]) -> list[st
 
 
 def speed_notes(rows: Sequence[dict[str, Any]], run_info: dict[str, Any]) -> list[str]:
-    """The issue's speed targets, from the episodes' wall times."""
+    """The issue's speed targets, from the episodes' wall times, per machine where the rows
+    name theirs (``machine``; rows without one count as the run's machine)."""
     notes = []
-    # Table I's SeGuE configurations (the sweeps' other sampler settings are not "a SeGuE
-    # episode" of the target)
-    seg = [r for r in rows if r["world"] == "small_house" and r["method"].startswith("segue")
-           and r["params"] == default_config(r["method"]).params_json
-           and (r.get("overrides") or "{}") == "{}" and not r.get("error")
-           and r.get("wall_time_s") is not None]
-    if seg:
-        walls = np.array([r["wall_time_s"] for r in seg])
-        ok = walls.max() < EPISODE_WALL_TARGET_S
-        notes.append("SeGuE episodes (Table I's settings) in the Small House: wall time median "
-                     f"{np.median(walls):.0f} s, max {walls.max():.0f} s over {len(walls)} "
-                     "episodes (target: under "
-                     f"{EPISODE_WALL_TARGET_S:.0f} s): **{'met' if ok else 'not met'}**.")
-    t1 = [r for r in rows if not r.get("error") and r.get("wall_time_s") is not None
-          and r["params"] == default_config(r["method"]).params_json
-          and (r.get("overrides") or "{}") == "{}"]
+    default_machine = str(run_info.get("machine") or "unknown machine")
     workers = int(run_info.get("workers") or 1)
-    if t1:
-        total = sum(r["wall_time_s"] for r in t1)
-        est = total / max(workers, 1)
-        notes.append(f"Table I episodes ({len(t1)}): {total / 3600:.2f} h of episode wall time, "
-                     f"about {est / 3600:.2f} h on {workers} worker(s) (target for 6 methods x 2 "
-                     f"worlds x 5 seeds: under {TABLE_I_WALL_TARGET_S / 3600:.0f} h).")
+    by_machine: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        if r.get("error") or r.get("wall_time_s") is None:
+            continue
+        by_machine.setdefault(str(r.get("machine") or default_machine), []).append(r)
+    several = len(by_machine) > 1
+    for name, mrows in sorted(by_machine.items(), key=lambda kv: -len(kv[1])):
+        where = f" on {name}" if several else ""
+        # Table I's SeGuE configurations (the sweeps' other sampler settings are not "a SeGuE
+        # episode" of the target)
+        t1 = [r for r in mrows if r["params"] == default_config(r["method"]).params_json
+              and (r.get("overrides") or "{}") == "{}"]
+        seg = [r for r in t1 if r["world"] == "small_house" and r["method"].startswith("segue")]
+        if seg:
+            walls = np.array([r["wall_time_s"] for r in seg])
+            ok = walls.max() < EPISODE_WALL_TARGET_S
+            notes.append(f"SeGuE episodes (Table I's settings) in the Small House{where}: wall "
+                         f"time median {np.median(walls):.0f} s, max {walls.max():.0f} s over "
+                         f"{len(walls)} episodes, {workers} at a time (target: under "
+                         f"{EPISODE_WALL_TARGET_S:.0f} s): **{'met' if ok else 'not met'}**.")
+        if t1:
+            total = sum(r["wall_time_s"] for r in t1)
+            line = (f"Table I episodes{where} ({len(t1)}): {total / 3600:.2f} h of episode wall "
+                    f"time, about {total / max(workers, 1) / 3600:.2f} h on {workers} "
+                    "worker(s)")
+            configs: dict[tuple[str, str], list[float]] = {}
+            for r in t1:
+                configs.setdefault((r["world"], r["method"]), []).append(r["wall_time_s"])
+            if len(configs) == 12:  # every method in both worlds: the whole table, 10 seeds
+                est = sum(10 * float(np.mean(v)) for v in configs.values()) / max(workers, 1)
+                ok = est < TABLE_I_WALL_TARGET_S
+                line += (f"; Table I with 10 seeds, from these episodes' mean per configuration: "
+                         f"about {est / 3600:.2f} h on {workers} worker(s) (target: under "
+                         f"{TABLE_I_WALL_TARGET_S / 3600:.0f} h): "
+                         f"**{'met' if ok else 'not met'}**")
+            notes.append(line + ".")
     if run_info.get("elapsed_s"):
         notes.append(f"The whole run took {run_info['elapsed_s'] / 3600:.2f} h of wall time "
                      f"({run_info.get('episodes_run', '?')} episodes run, "

@@ -47,7 +47,7 @@ ROW_FIELDS = (
     "termination", "terminated_by_explorer", "explorer_state",
     "goals_sent", "goals_reached", "goals_failed",
     "navigation_stalls", "navigation_nudges", "navigation_recoveries", "collision_bumps",
-    "max_sim_time_s", "max_path_length_m", "artifacts", "error",
+    "max_sim_time_s", "max_path_length_m", "machine", "artifacts", "error",
 )
 TRAJECTORY_PERIOD_S = 0.25
 
@@ -93,6 +93,7 @@ def row_from_result(spec: EpisodeSpec, settings: Settings, result,
     definitions: share of known cells holding a feature; mean entropy in nats over known cells,
     ln 150 where a known cell has no feature)."""
     from segue.eval.paper import feature_entropy
+    from segue.eval.report import machine
     from segue.mapping.metrics import summary
 
     if result.semantic_map is not None:
@@ -127,6 +128,7 @@ def row_from_result(spec: EpisodeSpec, settings: Settings, result,
         **{k: (int(nav[n]) if n in nav else None) for k, n in (
             ("navigation_stalls", "stalls"), ("navigation_nudges", "nudges"),
             ("navigation_recoveries", "recoveries"), ("collision_bumps", "bumps"))},
+        "machine": machine(),  # the wall times' machine (runs may be merged across machines)
         "artifacts": artifacts,
         "error": "",
     })
@@ -311,7 +313,7 @@ def read_csv_rows(path: str | Path) -> list[dict[str, Any]]:
             "goals_failed", "navigation_stalls", "navigation_nudges", "navigation_recoveries",
             "collision_bumps"}
     text = {"key", "world", "method", "params", "overrides", "termination", "explorer_state",
-            "artifacts", "error"}
+            "machine", "artifacts", "error"}
     out = []
     with open(path, newline="") as f:
         for r in csv.DictReader(f):

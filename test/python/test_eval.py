@@ -147,8 +147,8 @@ def fake_row(world, config, seed, coverage, entropy, path=50.0, sim=300.0, explo
                 "planning_calls": 30, "planning_ms_median": 20.0, "planning_ms_max": 40.0,
                 "termination": "no pose reaches tau" if explorer else "budget",
                 "terminated_by_explorer": explorer, "explorer_state": "done",
-                "goals_sent": 10, "goals_reached": 9, "goals_failed": 1, "artifacts": "",
-                "error": error})
+                "goals_sent": 10, "goals_reached": 9, "goals_failed": 1,
+                "machine": "a test machine", "artifacts": "", "error": error})
     if error:
         row.update({"coverage": None, "average_entropy_nats": None, "termination": "error"})
     return row
@@ -413,6 +413,34 @@ def test_report_and_sweep_figure_from_fake_rows(tmp_path):
     assert "(-6.67, -1.03, 0.00)" in md and "![sweeps](s.png)" in md
     assert "Table I episodes (60)" in md
     assert "**does not hold**" not in md or "**holds**" in md
+
+
+def test_speed_notes_per_machine_and_the_ten_seed_estimate():
+    """Wall times of rows merged from two machines are reported per machine; a machine with
+    every Table I configuration also gets the 10-seed estimate, from its mean per configuration
+    (so 5 or 10 seeds give the same estimate)."""
+    def row(world, method, wall, machine, seed=0):
+        return {"world": world, "method": method, "params": ex.default_config(method).params_json,
+                "overrides": "{}", "wall_time_s": wall, "machine": machine, "error": "",
+                "seed": seed}
+
+    rows = [row(w, m, 100.0 if m.startswith("segue") else 10.0, "fast", s)
+            for w in ("small_house", "bookstore") for m in ex.METHODS for s in range(5)]
+    rows += [row("small_house", "segue-us", 900.0, "slow", s) for s in range(3)]
+    rows.append(dict(row("small_house", "segue-us", 1e6, "fast"), error="boom"))  # left out
+    notes = report.speed_notes(rows, {"workers": 2})
+    fast = [n for n in notes if "on fast" in n]
+    slow = [n for n in notes if "on slow" in n]
+    assert len(fast) == 2 and len(slow) == 2, notes
+    assert "median 100 s" in fast[0] and "**met**" in fast[0] and "10 episodes" in fast[0]
+    assert "median 900 s" in slow[0] and "**not met**" in slow[0]
+    # 4 SeGuE configurations at 100 s, 8 others at 10 s, 10 seeds each, on 2 workers: 2400 s
+    assert "Table I episodes on fast (60)" in fast[1] and "about 0.67 h on 2 worker(s) (target" \
+        in fast[1] and fast[1].endswith("**met**.")
+    assert "10 seeds" not in slow[1]  # one configuration only: no estimate
+    # rows of one machine: no machine named
+    one = report.speed_notes([r for r in rows if r["machine"] == "fast"], {"workers": 2})
+    assert not any(" on fast" in n for n in one) and "Table I episodes (60)" in one[1]
 
 
 # ---------------------------------------------------------------------------------------------
